@@ -3,6 +3,8 @@
 #include <sweepmap/scene/clean.hpp>
 #include <sweepmap/scene/load.hpp>
 
+#include "obj_reader.hpp"
+
 #include <assimp/Importer.hpp>
 #include <assimp/config.h>
 #include <assimp/metadata.h>
@@ -156,6 +158,99 @@ void collect(const aiScene* scene, const aiNode* node, const Eigen::Matrix4d& pa
   }
 }
 
+
+/// Every format but OBJ: assimp, node transforms applied, converted to Z-up metres.
+detail::RawGeometry read_with_assimp(const fs::path& path, const LoadOptions& options,
+                                     LoadReport& report) {
+  Assimp::Importer importer;
+  // Keep Collada's own transforms unless the user overrides the up axis, in which case the raw
+  // coordinates are what --up describes.
+  importer.SetPropertyBool(AI_CONFIG_IMPORT_COLLADA_IGNORE_UP_DIRECTION,
+                           options.up != UpAxis::Auto);
+  importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, 0);
+  const unsigned flags = aiProcess_Triangulate | aiProcess_ValidateDataStructure;
+  const aiScene* scene = importer.ReadFile(path.string(), flags);
+  if (!scene) {
+    std::string msg = importer.GetErrorString();
+    if (msg.empty()) msg = "unknown reason";
+    fail(path, "not a readable mesh (" + msg + ")");
+  }
+  if (!scene->mRootNode || scene->mNumMeshes == 0) fail(path, "contains no meshes");
+
+  const Frame frame = decide_frame(scene, path, report.format, options.up);
+  report.up_rule = frame.rule;
+  report.unit_scale_m = frame.declared_unit_m;
+  Eigen::Matrix4d to_world = Eigen::Matrix4d::Identity();
+  to_world.topLeftCorner<3, 3>() = frame.rotation * (frame.unit_m * options.scale);
+
+  std::vector<Eigen::Matrix4d> transforms;
+  std::vector<unsigned> mesh_ids;
+  collect(scene, scene->mRootNode, to_world, transforms, mesh_ids);
+
+  // Gather in double, in the file frame (after axis and unit conversion).
+  detail::RawGeometry raw;
+  std::vector<Vec3d>& points = raw.points;
+  std::vector<Vec3i>& tris = raw.triangles;
+  for (std::size_t k = 0; k < mesh_ids.size(); ++k) {
+    if (mesh_ids[k] >= scene->mNumMeshes) fail(path, "a node references a missing mesh");
+    const aiMesh* am = scene->mMeshes[mesh_ids[k]];
+    const Eigen::Matrix4d& m = transforms[k];
+    const int base = static_cast<int>(points.size());
+    for (unsigned v = 0; v < am->mNumVertices; ++v) {
+      const aiVector3D& p = am->mVertices[v];
+      const Eigen::Vector4d w = m * Eigen::Vector4d(p.x, p.y, p.z, 1.0);
+      const Vec3d q = w.head<3>() / w.w();
+      if (!q.allFinite()) {
+        fail(path, "vertex " + std::to_string(v) + " of mesh '" + am->mName.C_Str() +
+                       "' has a NaN or infinite coordinate");
+      }
+      points.push_back(q);
+    }
+    for (unsigned f = 0; f < am->mNumFaces; ++f) {
+      const aiFace& face = am->mFaces[f];
+      if (face.mNumIndices != 3) {
+        ++raw.non_triangles_dropped;
+        continue;
+      }
+      Vec3i t;
+      for (int c = 0; c < 3; ++c) {
+        if (face.mIndices[c] >= am->mNumVertices) {
+          fail(path, "face " + std::to_string(f) + " of mesh '" + am->mName.C_Str() +
+                         "' uses vertex index " + std::to_string(face.mIndices[c]) +
+                         " but the mesh has only " + std::to_string(am->mNumVertices) +
+                         " vertices");
+        }
+        t[c] = base + static_cast<int>(face.mIndices[c]);
+      }
+      tris.push_back(t);
+    }
+    ++report.meshes;
+  }
+
+  report.non_triangles_dropped = raw.non_triangles_dropped;
+  return raw;
+}
+
+/// OBJ: our own double-precision reader; Z-up unless --up y.
+detail::RawGeometry read_obj_file(const fs::path& path, const LoadOptions& options,
+                                  LoadReport& report) {
+  detail::RawGeometry raw = detail::read_obj(path);
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  if (options.up == UpAxis::Y) {
+    rotation = y_up_to_z_up();
+    report.up_rule = "--up y";
+  } else if (options.up == UpAxis::Z) {
+    report.up_rule = "--up z";
+  } else {
+    report.up_rule = "obj has no axis convention: Z-up assumed (use --up y for Y-up files)";
+  }
+  const Eigen::Matrix3d m = rotation * options.scale;
+  for (Vec3d& p : raw.points) p = m * p;
+  report.meshes = 1;
+  report.non_triangles_dropped = raw.non_triangles_dropped;
+  return raw;
+}
+
 }  // namespace
 
 UpAxis parse_up_axis(const std::string& text) {
@@ -186,70 +281,12 @@ LoadedScene load_scene(const fs::path& path, const LoadOptions& options) {
     out.report.format.erase(0, 1);
   }
 
-  Assimp::Importer importer;
-  // Keep Collada's own transforms unless the user overrides the up axis, in which case the raw
-  // coordinates are what --up describes.
-  importer.SetPropertyBool(AI_CONFIG_IMPORT_COLLADA_IGNORE_UP_DIRECTION,
-                           options.up != UpAxis::Auto);
-  importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, 0);
-  const unsigned flags = aiProcess_Triangulate | aiProcess_ValidateDataStructure;
-  const aiScene* scene = importer.ReadFile(path.string(), flags);
-  if (!scene) {
-    std::string msg = importer.GetErrorString();
-    if (msg.empty()) msg = "unknown reason";
-    fail(path, "not a readable mesh (" + msg + ")");
-  }
-  if (!scene->mRootNode || scene->mNumMeshes == 0) fail(path, "contains no meshes");
-
-  const Frame frame = decide_frame(scene, path, out.report.format, options.up);
-  out.report.up_rule = frame.rule;
-  out.report.unit_scale_m = frame.declared_unit_m;
-  Eigen::Matrix4d to_world = Eigen::Matrix4d::Identity();
-  to_world.topLeftCorner<3, 3>() = frame.rotation * (frame.unit_m * options.scale);
-
-  std::vector<Eigen::Matrix4d> transforms;
-  std::vector<unsigned> mesh_ids;
-  collect(scene, scene->mRootNode, to_world, transforms, mesh_ids);
-
-  // Gather in double, in the file frame (after axis and unit conversion).
-  std::vector<Vec3d> points;
-  std::vector<Vec3i> tris;
-  for (std::size_t k = 0; k < mesh_ids.size(); ++k) {
-    if (mesh_ids[k] >= scene->mNumMeshes) fail(path, "a node references a missing mesh");
-    const aiMesh* am = scene->mMeshes[mesh_ids[k]];
-    const Eigen::Matrix4d& m = transforms[k];
-    const int base = static_cast<int>(points.size());
-    for (unsigned v = 0; v < am->mNumVertices; ++v) {
-      const aiVector3D& p = am->mVertices[v];
-      const Eigen::Vector4d w = m * Eigen::Vector4d(p.x, p.y, p.z, 1.0);
-      const Vec3d q = w.head<3>() / w.w();
-      if (!q.allFinite()) {
-        fail(path, "vertex " + std::to_string(v) + " of mesh '" + am->mName.C_Str() +
-                       "' has a NaN or infinite coordinate");
-      }
-      points.push_back(q);
-    }
-    for (unsigned f = 0; f < am->mNumFaces; ++f) {
-      const aiFace& face = am->mFaces[f];
-      if (face.mNumIndices != 3) {
-        ++out.report.non_triangles_dropped;
-        continue;
-      }
-      Vec3i t;
-      for (int c = 0; c < 3; ++c) {
-        if (face.mIndices[c] >= am->mNumVertices) {
-          fail(path, "face " + std::to_string(f) + " of mesh '" + am->mName.C_Str() +
-                         "' uses vertex index " + std::to_string(face.mIndices[c]) +
-                         " but the mesh has only " + std::to_string(am->mNumVertices) +
-                         " vertices");
-        }
-        t[c] = base + static_cast<int>(face.mIndices[c]);
-      }
-      tris.push_back(t);
-    }
-    ++out.report.meshes;
-  }
-  if (tris.empty()) fail(path, "contains no triangles");
+  detail::RawGeometry raw =
+      out.report.format == "obj" ? read_obj_file(path, options, out.report)
+                                 : read_with_assimp(path, options, out.report);
+  if (raw.triangles.empty()) fail(path, "contains no triangles");
+  std::vector<Vec3d>& points = raw.points;
+  std::vector<Vec3i>& tris = raw.triangles;
 
   Aabb box;
   for (const auto& t : tris) {

@@ -1,0 +1,1 @@
+set(SWEEPMAP_STAGE_TEST_DEPS assimp::assimp)
