@@ -86,6 +86,13 @@ std::vector<std::uint8_t> observable(const sim::RayCaster& caster,
   std::vector<std::uint8_t> result(samples.size(), 0);
   Aabb box = caster.mesh().bounds();
   if (box.empty()) return result;
+  // Geometry lying on the box's sides or top (a roof at the highest point, a slab's outer wall)
+  // must still be hit before a ray counts as leaving: push those faces out. The bottom stays, so
+  // a ray from the ground's underside leaves through it at once.
+  const double margin = std::max(0.5, 0.01 * box.size().norm());
+  box.min.x() -= margin;
+  box.min.y() -= margin;
+  box.max += Vec3d::Constant(margin);
   const std::vector<Vec3f> cone = cone_directions(params.rays_per_side, params.cone_half_angle_deg);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, samples.size(), 256), [&](const auto& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
