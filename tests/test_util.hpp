@@ -63,7 +63,11 @@ inline CommandResult run_cli(const std::string& args) {
   return r;
 }
 
-inline std::filesystem::path data_dir() { return SWEEPMAP_TEST_DATA_DIR; }
-inline std::filesystem::path shared_dir() { return SWEEPMAP_SHARED_DIR; }
+inline std::filesystem::path data_dir() {
+  return SWEEPMAP_TEST_DATA_DIR;
+}
+inline std::filesystem::path shared_dir() {
+  return SWEEPMAP_SHARED_DIR;
+}
 
 }  // namespace sweepmap::test

@@ -41,8 +41,8 @@ int run_generate(const GenerateArgs& args, const GlobalOptions& global) {
   }
   const std::string comment = std::string("sweepmap ") + kVersion + " generate " + args.kind +
                               " --seed " + std::to_string(args.seed) + " --rows " +
-                              std::to_string(args.rows) + " --cols " +
-                              std::to_string(args.cols) + "\nZ-up, metres";
+                              std::to_string(args.rows) + " --cols " + std::to_string(args.cols) +
+                              "\nZ-up, metres";
   io::write_obj(args.out, mesh, comment);
   if (!global.quiet) {
     std::printf("%s: %zu triangles -> %s\n", args.kind.c_str(), mesh.num_triangles(),
@@ -51,21 +51,18 @@ int run_generate(const GenerateArgs& args, const GlobalOptions& global) {
   return 0;
 }
 
-const Registrar reg{{"generate", [](CLI::App& app, const GlobalOptions& global) {
-                       auto args = std::make_shared<GenerateArgs>();
-                       auto* cmd = app.add_subcommand(
-                           "generate", "write a procedural scene (bunker, city, bridge, tower)");
-                       cmd->add_option("kind", args->kind, "bunker, city, bridge or tower")
-                           ->required();
-                       cmd->add_option("--out", args->out, "output OBJ file")->required();
-                       cmd->add_option("--seed", args->seed, "random seed (city)")
-                           ->capture_default_str();
-                       cmd->add_option("--rows", args->rows, "city rows")->capture_default_str();
-                       cmd->add_option("--cols", args->cols, "city columns")
-                           ->capture_default_str();
-                       return std::function<int()>(
-                           [args, &global] { return run_generate(*args, global); });
-                     }}};
+const Registrar reg{
+    {"generate", [](CLI::App& app, const GlobalOptions& global) {
+       auto args = std::make_shared<GenerateArgs>();
+       auto* cmd =
+           app.add_subcommand("generate", "write a procedural scene (bunker, city, bridge, tower)");
+       cmd->add_option("kind", args->kind, "bunker, city, bridge or tower")->required();
+       cmd->add_option("--out", args->out, "output OBJ file")->required();
+       cmd->add_option("--seed", args->seed, "random seed (city)")->capture_default_str();
+       cmd->add_option("--rows", args->rows, "city rows")->capture_default_str();
+       cmd->add_option("--cols", args->cols, "city columns")->capture_default_str();
+       return std::function<int()>([args, &global] { return run_generate(*args, global); });
+     }}};
 
 }  // namespace
 }  // namespace sweepmap::cli

@@ -11,7 +11,9 @@
 namespace sweepmap::cli {
 namespace {
 
-nlohmann::json vec(const Vec3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
+nlohmann::json vec(const Vec3d& v) {
+  return nlohmann::json::array({v.x(), v.y(), v.z()});
+}
 
 struct InfoArgs {
   SceneArgs scene;
@@ -50,8 +52,8 @@ int run_info(const InfoArgs& args) {
               loaded.report.non_triangles_dropped);
   std::printf("  vertices    %zu (%zu duplicates joined)\n", stats.vertices,
               loaded.report.vertices_merged);
-  std::printf("  bounds      [%.3f, %.3f, %.3f] .. [%.3f, %.3f, %.3f] m\n", lo.x(), lo.y(),
-              lo.z(), hi.x(), hi.y(), hi.z());
+  std::printf("  bounds      [%.3f, %.3f, %.3f] .. [%.3f, %.3f, %.3f] m\n", lo.x(), lo.y(), lo.z(),
+              hi.x(), hi.y(), hi.z());
   std::printf("  extent      %.2f x %.2f x %.2f m\n", ex.x(), ex.y(), ex.z());
   std::printf("  area        %.1f m2\n", stats.area_m2);
   std::printf("  ground      z = %.2f m\n", stats.ground_height_m);

@@ -30,8 +30,8 @@ int run_render(const RenderArgs& args, const GlobalOptions& global) {
       args.camera.height_px > 16384) {
     throw InputError("--width/--height: the image must be 4 to 16384 pixels on each side");
   }
-  if (!(args.camera.hfov_deg > 1.0 && args.camera.hfov_deg < 179.0 &&
-        args.camera.vfov_deg > 1.0 && args.camera.vfov_deg < 179.0)) {
+  if (!(args.camera.hfov_deg > 1.0 && args.camera.hfov_deg < 179.0 && args.camera.vfov_deg > 1.0 &&
+        args.camera.vfov_deg < 179.0)) {
     throw InputError("--hfov/--vfov: the field of view must be between 1 and 179 degrees");
   }
   const auto loaded = scene::load_scene(args.scene.path, args.scene.options());
@@ -66,31 +66,29 @@ int run_render(const RenderArgs& args, const GlobalOptions& global) {
   return 0;
 }
 
-const Registrar reg{{"render", [](CLI::App& app, const GlobalOptions& global) {
-                       auto args = std::make_shared<RenderArgs>();
-                       auto* cmd = app.add_subcommand(
-                           "render", "render one depth-camera frame (depth, shaded, normals)");
-                       add_scene_args(*cmd, args->scene);
-                       cmd->add_option("--at", args->at, "camera position X,Y,Z in metres (the "
-                                                         "scene file's frame)")
-                           ->required();
-                       cmd->add_option("--look", args->look,
-                                       "camera YAW,PITCH in degrees (yaw from +X towards +Y, "
-                                       "pitch -90 looks down)")
-                           ->capture_default_str();
-                       cmd->add_option("--out", args->out, "output directory")
-                           ->capture_default_str();
-                       cmd->add_option("--width", args->camera.width_px, "image width, px")
-                           ->capture_default_str();
-                       cmd->add_option("--height", args->camera.height_px, "image height, px")
-                           ->capture_default_str();
-                       cmd->add_option("--hfov", args->camera.hfov_deg, "horizontal FoV, deg")
-                           ->capture_default_str();
-                       cmd->add_option("--vfov", args->camera.vfov_deg, "vertical FoV, deg")
-                           ->capture_default_str();
-                       return std::function<int()>(
-                           [args, &global] { return run_render(*args, global); });
-                     }}};
+const Registrar reg{
+    {"render", [](CLI::App& app, const GlobalOptions& global) {
+       auto args = std::make_shared<RenderArgs>();
+       auto* cmd =
+           app.add_subcommand("render", "render one depth-camera frame (depth, shaded, normals)");
+       add_scene_args(*cmd, args->scene);
+       cmd->add_option("--at", args->at,
+                       "camera position X,Y,Z in metres (the "
+                       "scene file's frame)")
+           ->required();
+       cmd->add_option("--look", args->look,
+                       "camera YAW,PITCH in degrees (yaw from +X towards +Y, "
+                       "pitch -90 looks down)")
+           ->capture_default_str();
+       cmd->add_option("--out", args->out, "output directory")->capture_default_str();
+       cmd->add_option("--width", args->camera.width_px, "image width, px")->capture_default_str();
+       cmd->add_option("--height", args->camera.height_px, "image height, px")
+           ->capture_default_str();
+       cmd->add_option("--hfov", args->camera.hfov_deg, "horizontal FoV, deg")
+           ->capture_default_str();
+       cmd->add_option("--vfov", args->camera.vfov_deg, "vertical FoV, deg")->capture_default_str();
+       return std::function<int()>([args, &global] { return run_render(*args, global); });
+     }}};
 
 }  // namespace
 }  // namespace sweepmap::cli

@@ -48,28 +48,27 @@ int run_sample(const SampleArgs& args, const GlobalOptions& global) {
   }
   io::write_ply(args.out, cloud);
   if (!global.quiet) {
-    std::printf("%zu samples over %.1f m2 (%.2f per m2), %zu observable (%.1f %%); wrote %zu to %s\n",
-                samples.size(), area, samples.size() / area, seen,
-                samples.empty() ? 0.0 : 100.0 * seen / samples.size(), cloud.positions.size(),
-                args.out.c_str());
+    std::printf(
+        "%zu samples over %.1f m2 (%.2f per m2), %zu observable (%.1f %%); wrote %zu to %s\n",
+        samples.size(), area, samples.size() / area, seen,
+        samples.empty() ? 0.0 : 100.0 * seen / samples.size(), cloud.positions.size(),
+        args.out.c_str());
   }
   return 0;
 }
 
-const Registrar reg{{"sample", [](CLI::App& app, const GlobalOptions& global) {
-                       auto args = std::make_shared<SampleArgs>();
-                       auto* cmd = app.add_subcommand(
-                           "sample", "sample the observable ground-truth surface into a PLY");
-                       add_scene_args(*cmd, args->scene);
-                       cmd->add_option("--density", args->density, "samples per m2")
-                           ->capture_default_str();
-                       cmd->add_option("--out", args->out, "output PLY")->capture_default_str();
-                       cmd->add_option("--seed", args->seed, "random seed")->capture_default_str();
-                       cmd->add_flag("--all", args->all,
-                                     "write every sample, coloured green (observable) / red");
-                       return std::function<int()>(
-                           [args, &global] { return run_sample(*args, global); });
-                     }}};
+const Registrar reg{
+    {"sample", [](CLI::App& app, const GlobalOptions& global) {
+       auto args = std::make_shared<SampleArgs>();
+       auto* cmd =
+           app.add_subcommand("sample", "sample the observable ground-truth surface into a PLY");
+       add_scene_args(*cmd, args->scene);
+       cmd->add_option("--density", args->density, "samples per m2")->capture_default_str();
+       cmd->add_option("--out", args->out, "output PLY")->capture_default_str();
+       cmd->add_option("--seed", args->seed, "random seed")->capture_default_str();
+       cmd->add_flag("--all", args->all, "write every sample, coloured green (observable) / red");
+       return std::function<int()>([args, &global] { return run_sample(*args, global); });
+     }}};
 
 }  // namespace
 }  // namespace sweepmap::cli

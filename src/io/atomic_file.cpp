@@ -48,8 +48,7 @@ void write_atomically(const fs::path& target, const std::function<void(const fs:
   fs::rename(tmp, target, ec);
   if (ec) {
     fs::remove(tmp, ec);
-    throw InputError("output '" + target.string() + "': cannot be written (" + ec.message() +
-                     ")");
+    throw InputError("output '" + target.string() + "': cannot be written (" + ec.message() + ")");
   }
 }
 

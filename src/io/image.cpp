@@ -20,8 +20,7 @@ void imwrite_atomically(const fs::path& path, const cv::Mat& image) {
 }  // namespace
 
 void write_depth_tiff(const fs::path& path, const sim::DepthFrame& frame) {
-  cv::Mat image(frame.height(), frame.width(), CV_32FC1,
-                const_cast<float*>(frame.depth_m.data()));
+  cv::Mat image(frame.height(), frame.width(), CV_32FC1, const_cast<float*>(frame.depth_m.data()));
   imwrite_atomically(path, image);
 }
 
@@ -72,7 +71,8 @@ std::vector<float> read_depth_tiff(const fs::path& path, int& width, int& height
   height = image.rows;
   std::vector<float> out(static_cast<std::size_t>(width) * height);
   for (int v = 0; v < height; ++v) {
-    for (int u = 0; u < width; ++u) out[static_cast<std::size_t>(v) * width + u] = image.at<float>(v, u);
+    for (int u = 0; u < width; ++u)
+      out[static_cast<std::size_t>(v) * width + u] = image.at<float>(v, u);
   }
   return out;
 }

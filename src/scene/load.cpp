@@ -5,11 +5,10 @@
 
 #include "obj_reader.hpp"
 
-#include <assimp/Importer.hpp>
 #include <assimp/config.h>
-#include <assimp/metadata.h>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
+#include <assimp/Importer.hpp>
 
 #include <algorithm>
 #include <cctype>
@@ -158,7 +157,6 @@ void collect(const aiScene* scene, const aiNode* node, const Eigen::Matrix4d& pa
   }
 }
 
-
 /// Every format but OBJ: assimp, node transforms applied, converted to Z-up metres.
 detail::RawGeometry read_with_assimp(const fs::path& path, const LoadOptions& options,
                                      LoadReport& report) {
@@ -281,9 +279,9 @@ LoadedScene load_scene(const fs::path& path, const LoadOptions& options) {
     out.report.format.erase(0, 1);
   }
 
-  detail::RawGeometry raw =
-      out.report.format == "obj" ? read_obj_file(path, options, out.report)
-                                 : read_with_assimp(path, options, out.report);
+  detail::RawGeometry raw = out.report.format == "obj"
+                                ? read_obj_file(path, options, out.report)
+                                : read_with_assimp(path, options, out.report);
   if (raw.triangles.empty()) fail(path, "contains no triangles");
   std::vector<Vec3d>& points = raw.points;
   std::vector<Vec3i>& tris = raw.triangles;

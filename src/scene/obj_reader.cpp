@@ -72,8 +72,9 @@ RawGeometry read_obj(const std::filesystem::path& path) {
         const long n = static_cast<long>(g.points.size());
         const long zero_based = value > 0 ? value - 1 : n + value;
         if (zero_based < 0 || zero_based >= n) {
-          fail(path, line_no, "face uses vertex " + std::to_string(value) + " but only " +
-                                  std::to_string(n) + " vertices are defined before it");
+          fail(path, line_no,
+               "face uses vertex " + std::to_string(value) + " but only " + std::to_string(n) +
+                   " vertices are defined before it");
         }
         poly.push_back(static_cast<int>(zero_based));
       }

@@ -16,8 +16,7 @@ void add_triangle(TriangleMesh& mesh, const Vec3d& a, const Vec3d& b, const Vec3
   mesh.face_normals.push_back((b - a).cross(c - a).normalized().cast<float>());
 }
 
-void add_quad(TriangleMesh& mesh, const Vec3d& a, const Vec3d& b, const Vec3d& c,
-              const Vec3d& d) {
+void add_quad(TriangleMesh& mesh, const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& d) {
   add_triangle(mesh, a, b, c);
   add_triangle(mesh, a, c, d);
 }
@@ -75,8 +74,8 @@ TriangleMesh make_box_city(const CityParams& p) {
   const double pitch = p.lot_m + p.street_m;
   const double w = p.cols * pitch - p.street_m, h = p.rows * pitch - p.street_m;
   const Vec3d origin(-0.5 * w, -0.5 * h, 0.0);
-  add_ground(m, origin - Vec3d(p.margin_m, p.margin_m, 0), origin + Vec3d(w + p.margin_m,
-             h + p.margin_m, 0));
+  add_ground(m, origin - Vec3d(p.margin_m, p.margin_m, 0),
+             origin + Vec3d(w + p.margin_m, h + p.margin_m, 0));
   for (int r = 0; r < p.rows; ++r) {
     for (int c = 0; c < p.cols; ++c) {
       const double height = p.min_height_m + unit(rng) * (p.max_height_m - p.min_height_m);
@@ -92,8 +91,7 @@ TriangleMesh make_box_city(const CityParams& p) {
             add_box(m, pl, pl + Vec3d(pw, pw, floor));
           }
         }
-        add_box(m, lo + Vec3d(recess, recess, 0.0),
-                Vec3d(hi.x() - recess, hi.y() - recess, floor));
+        add_box(m, lo + Vec3d(recess, recess, 0.0), Vec3d(hi.x() - recess, hi.y() - recess, floor));
         add_box(m, Vec3d(lo.x(), lo.y(), floor), hi);
       } else if (kind < p.arcade_fraction + p.overhang_fraction) {
         // Cantilevered slab half-way up one side.

@@ -98,12 +98,12 @@ RayCaster::RayCaster(const scene::TriangleMesh& mesh) : impl_(std::make_unique<I
 
   if (!mesh.triangles.empty()) {
     RTCGeometry geom = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
-    auto* verts = static_cast<float*>(rtcSetNewGeometryBuffer(
-        geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-        mesh.vertices.size()));
-    auto* idx = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
-        geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned),
-        mesh.triangles.size()));
+    auto* verts = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                              RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                                                              mesh.vertices.size()));
+    auto* idx = static_cast<unsigned*>(
+        rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                3 * sizeof(unsigned), mesh.triangles.size()));
     check_device(impl_->device, "buffer allocation");
     for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
       std::memcpy(verts + 3 * i, mesh.vertices[i].data(), 3 * sizeof(float));
@@ -124,7 +124,9 @@ RayCaster::~RayCaster() = default;
 RayCaster::RayCaster(RayCaster&&) noexcept = default;
 RayCaster& RayCaster::operator=(RayCaster&&) noexcept = default;
 
-const scene::TriangleMesh& RayCaster::mesh() const { return impl_->mesh; }
+const scene::TriangleMesh& RayCaster::mesh() const {
+  return impl_->mesh;
+}
 
 namespace {
 void fill_ray1(RTCRayHit& rh, const Vec3f& o, const Vec3f& d, float tmin, float tmax) {
@@ -204,7 +206,8 @@ void RayCaster::intersect16(const bool valid[16], const float ox[16], const floa
   }
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
-  ctx.flags = coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+  ctx.flags =
+      coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
   rtcIntersect16(valid_mask, impl_->scene, &ctx, &rh);
   for (int i = 0; i < 16; ++i) {
     const bool h = valid[i] && rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;

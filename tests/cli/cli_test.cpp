@@ -12,8 +12,12 @@ namespace {
 using test::run_cli;
 using test::ScratchDir;
 
-std::string bunker() { return (test::data_dir() / "scenes" / "bunker.obj").string(); }
-std::string city() { return (test::data_dir() / "scenes" / "city.obj").string(); }
+std::string bunker() {
+  return (test::data_dir() / "scenes" / "bunker.obj").string();
+}
+std::string city() {
+  return (test::data_dir() / "scenes" / "city.obj").string();
+}
 
 TEST(Cli, Version) {
   const auto r = run_cli("--version");
@@ -25,8 +29,8 @@ TEST(Cli, InfoJsonHasTheDocumentedKeys) {
   const auto r = run_cli("info " + city() + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const auto j = nlohmann::json::parse(r.output);
-  for (const char* key : {"triangles", "vertices", "degenerate_dropped", "bounds_min_m",
-                          "bounds_max_m", "area_m2"}) {
+  for (const char* key :
+       {"triangles", "vertices", "degenerate_dropped", "bounds_min_m", "bounds_max_m", "area_m2"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   EXPECT_GT(j["triangles"].get<int>(), 100);

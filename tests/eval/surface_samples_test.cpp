@@ -94,7 +94,7 @@ TEST(Observability, GroundUndersideIsNot) {
 TEST(Observability, InsideOfAClosedBoxIsNot) {
   scene::TriangleMesh m;
   scene::add_ground(m, {-30, -30, 0}, {30, 30, 0});
-  scene::add_box(m, {-6, -6, 0}, {6, 6, 6});     // closed shell
+  scene::add_box(m, {-6, -6, 0}, {6, 6, 6});          // closed shell
   scene::add_ground(m, {-2, -2, 0}, {2, 2, 0}, 2.0);  // a floor inside it: triangles 14-15
   EXPECT_LT(observable_fraction(m, 14, 16), 0.001);
 }

@@ -5,9 +5,9 @@
 #include <sweepmap/scene/load.hpp>
 #include <sweepmap/scene/stats.hpp>
 
-#include <assimp/Exporter.hpp>
 #include <assimp/material.h>
 #include <assimp/scene.h>
+#include <assimp/Exporter.hpp>
 
 #include <gtest/gtest.h>
 
@@ -27,9 +27,9 @@ constexpr double kBx = 2.0, kBy = 3.0, kBz = 5.0;
 std::unique_ptr<aiScene> box_scene(const std::function<Vec3d(const Vec3d&)>& to_file) {
   auto scene = std::make_unique<aiScene>();
   scene->mRootNode = new aiNode("root");
-  scene->mMaterials = new aiMaterial*[1]{new aiMaterial()};
+  scene->mMaterials = new aiMaterial* [1] { new aiMaterial() };
   scene->mNumMaterials = 1;
-  scene->mMeshes = new aiMesh*[1]{new aiMesh()};
+  scene->mMeshes = new aiMesh* [1] { new aiMesh() };
   scene->mNumMeshes = 1;
   scene->mRootNode->mMeshes = new unsigned[1]{0};
   scene->mRootNode->mNumMeshes = 1;
@@ -40,8 +40,8 @@ std::unique_ptr<aiScene> box_scene(const std::function<Vec3d(const Vec3d&)>& to_
   mesh->mVertices = new aiVector3D[8];
   for (int i = 0; i < 8; ++i) {
     const Vec3d p = to_file(Vec3d((i & 1) * kBx, ((i >> 1) & 1) * kBy, ((i >> 2) & 1) * kBz));
-    mesh->mVertices[i] = aiVector3D(static_cast<float>(p.x()), static_cast<float>(p.y()),
-                                    static_cast<float>(p.z()));
+    mesh->mVertices[i] =
+        aiVector3D(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
   }
   const int faces[12][3] = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
                             {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
@@ -55,8 +55,12 @@ std::unique_ptr<aiScene> box_scene(const std::function<Vec3d(const Vec3d&)>& to_
   return scene;
 }
 
-Vec3d identity(const Vec3d& p) { return p; }
-Vec3d z_up_to_y_up(const Vec3d& p) { return Vec3d(p.x(), p.z(), -p.y()); }
+Vec3d identity(const Vec3d& p) {
+  return p;
+}
+Vec3d z_up_to_y_up(const Vec3d& p) {
+  return Vec3d(p.x(), p.z(), -p.y());
+}
 
 void expect_box(const LoadedScene& s, const std::string& what) {
   SCOPED_TRACE(what);
@@ -93,16 +97,13 @@ TEST_P(LoaderFormats, BoxComesBackZUpInMetres) {
   EXPECT_GT(loaded.mesh.bounds().size().z(), 4.9);
 }
 
-INSTANTIATE_TEST_SUITE_P(AllFormats, LoaderFormats,
-                         ::testing::Values(FormatCase{"obj", "obj", false},
-                                           FormatCase{"ply", "ply", false},
-                                           FormatCase{"plyb", "ply", false},
-                                           FormatCase{"stl", "stl", false},
-                                           FormatCase{"stlb", "stl", false},
-                                           FormatCase{"gltf2", "gltf", true},
-                                           FormatCase{"glb2", "glb", true},
-                                           FormatCase{"collada", "dae", true}),
-                         [](const auto& p) { return std::string(p.param.exporter); });
+INSTANTIATE_TEST_SUITE_P(
+    AllFormats, LoaderFormats,
+    ::testing::Values(FormatCase{"obj", "obj", false}, FormatCase{"ply", "ply", false},
+                      FormatCase{"plyb", "ply", false}, FormatCase{"stl", "stl", false},
+                      FormatCase{"stlb", "stl", false}, FormatCase{"gltf2", "gltf", true},
+                      FormatCase{"glb2", "glb", true}, FormatCase{"collada", "dae", true}),
+    [](const auto& p) { return std::string(p.param.exporter); });
 
 /// Replaces the value of an ASCII FBX GlobalSettings integer/double property.
 std::string set_fbx_property(std::string text, const std::string& name, const std::string& type,
@@ -316,8 +317,8 @@ TEST(LoaderErrors, TruncatedBinaryFiles) {
   ScratchDir dir;
   const auto scene = box_scene(identity);
   Assimp::Exporter exporter;
-  for (const auto& [id, ext] : {std::pair{"stlb", "stl"}, std::pair{"plyb", "ply"},
-                                std::pair{"glb2", "glb"}}) {
+  for (const auto& [id, ext] :
+       {std::pair{"stlb", "stl"}, std::pair{"plyb", "ply"}, std::pair{"glb2", "glb"}}) {
     const auto full = dir / (std::string("full.") + ext);
     ASSERT_EQ(exporter.Export(scene.get(), id, full.string()), AI_SUCCESS);
     const std::string bytes = test::read_file(full);

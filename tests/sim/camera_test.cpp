@@ -40,8 +40,8 @@ TEST(CameraModel, ProjectInvertsPixelRays) {
   pose.position_m = Vec3d(3, -2, 10);
   pose.body_yaw_deg = 25;
   pose.gimbal_pitch_deg = -50;
-  for (const auto& [u, v] : {std::pair{0, 0}, std::pair{751, 479}, std::pair{376, 240},
-                             std::pair{100, 400}}) {
+  for (const auto& [u, v] :
+       {std::pair{0, 0}, std::pair{751, 479}, std::pair{376, 240}, std::pair{100, 400}}) {
     const Vec3d world = pose.position_m + pose.rotation() * (pixel_ray_camera(k, u, v) * 7.5);
     double pu, pv, depth;
     ASSERT_TRUE(project(k, pose, world, pu, pv, depth));

@@ -21,17 +21,17 @@ enum class UpAxis { Auto, Z, Y };
 
 struct LoadOptions {
   UpAxis up = UpAxis::Auto;
-  double scale = 1.0;        ///< applied after the axis and unit conversion
-  bool recenter = true;      ///< recentre (in double) on the bounding-box centre of XY, min Z
-  double max_extent_m = 1e5; ///< larger scenes are rejected as absurd (100 km)
+  double scale = 1.0;         ///< applied after the axis and unit conversion
+  bool recenter = true;       ///< recentre (in double) on the bounding-box centre of XY, min Z
+  double max_extent_m = 1e5;  ///< larger scenes are rejected as absurd (100 km)
 };
 
 /// What the loader did, for logs and `sweepmap info`.
 struct LoadReport {
-  std::string format;            ///< file extension, lower case, without the dot
-  std::string up_rule;           ///< how the up axis was decided, e.g. "collada up_axis Z_UP"
-  double unit_scale_m = 1.0;     ///< metres per file unit applied (before `scale`)
-  std::size_t meshes = 0;        ///< assimp meshes instanced (after node transforms)
+  std::string format;                  ///< file extension, lower case, without the dot
+  std::string up_rule;                 ///< how the up axis was decided, e.g. "collada up_axis Z_UP"
+  double unit_scale_m = 1.0;           ///< metres per file unit applied (before `scale`)
+  std::size_t meshes = 0;              ///< assimp meshes instanced (after node transforms)
   std::size_t degenerate_dropped = 0;  ///< zero-area or repeated-index triangles removed
   std::size_t non_triangles_dropped = 0;  ///< points and lines in the file, ignored
   std::size_t vertices_merged = 0;        ///< duplicates joined

@@ -13,10 +13,10 @@
 namespace sweepmap::scene {
 
 struct TriangleMesh {
-  std::vector<Vec3f> vertices;     ///< local frame, metres
-  std::vector<Vec3i> triangles;    ///< indices into vertices, counter-clockwise
-  std::vector<Vec3f> face_normals; ///< unit normal per triangle (right-hand rule)
-  Vec3d origin_m = Vec3d::Zero();  ///< local → file frame: add this
+  std::vector<Vec3f> vertices;      ///< local frame, metres
+  std::vector<Vec3i> triangles;     ///< indices into vertices, counter-clockwise
+  std::vector<Vec3f> face_normals;  ///< unit normal per triangle (right-hand rule)
+  Vec3d origin_m = Vec3d::Zero();   ///< local → file frame: add this
 
   std::size_t num_triangles() const { return triangles.size(); }
   std::size_t num_vertices() const { return vertices.size(); }

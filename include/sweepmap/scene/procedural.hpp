@@ -28,11 +28,11 @@ TriangleMesh make_bunker(const BunkerParams& p);
 /// arcade (a recessed ground floor under pillars), some carry a cantilevered overhang.
 struct CityParams {
   int rows = 3, cols = 3;
-  double lot_m = 16.0;       ///< building footprint side
-  double street_m = 10.0;    ///< gap between buildings
+  double lot_m = 16.0;     ///< building footprint side
+  double street_m = 10.0;  ///< gap between buildings
   double min_height_m = 6.0, max_height_m = 24.0;
   double arcade_fraction = 0.3, overhang_fraction = 0.3;
-  double margin_m = 15.0;    ///< ground beyond the outer buildings
+  double margin_m = 15.0;  ///< ground beyond the outer buildings
   std::uint64_t seed = 1;
 };
 TriangleMesh make_box_city(const CityParams& p);

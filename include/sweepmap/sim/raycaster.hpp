@@ -66,9 +66,9 @@ class RayCaster {
 
   /// Closest hits of a 4×4 packet (Embree rtcIntersect16). Lanes with `valid[i] == false` are
   /// skipped. Exposed for the camera, which fills packets straight from pixel tiles.
-  void intersect16(const bool valid[16], const float ox[16], const float oy[16],
-                   const float oz[16], const float dx[16], const float dy[16], const float dz[16],
-                   float tmax, float out_t[16], std::uint32_t out_tri[16], bool coherent) const;
+  void intersect16(const bool valid[16], const float ox[16], const float oy[16], const float oz[16],
+                   const float dx[16], const float dy[16], const float dz[16], float tmax,
+                   float out_t[16], std::uint32_t out_tri[16], bool coherent) const;
 
   const scene::TriangleMesh& mesh() const;
   /// The plain, single-ray path (rtcIntersect1), for benchmarks that compare against it.
