@@ -34,7 +34,9 @@ int run_sample(const SampleArgs& args, const GlobalOptions& global) {
   }
   const sim::RayCaster caster(mesh);
   const auto samples = eval::sample_surface(mesh, {args.density, args.seed});
-  const auto flags = eval::observable(caster, samples);
+  Progress progress("observable test", samples.size(), global.quiet);
+  const auto flags = eval::observable(caster, samples, {}, &progress);
+  progress.finish();
   io::PointCloud cloud;
   std::size_t seen = 0;
   for (std::size_t i = 0; i < samples.size(); ++i) {

@@ -82,7 +82,7 @@ float exit_distance(const Aabb& box, const Vec3f& o, const Vec3f& d, bool& throu
 
 std::vector<std::uint8_t> observable(const sim::RayCaster& caster,
                                      const std::vector<SurfaceSample>& samples,
-                                     const ObservabilityParams& params) {
+                                     const ObservabilityParams& params, Progress* progress) {
   std::vector<std::uint8_t> result(samples.size(), 0);
   Aabb box = caster.mesh().bounds();
   if (box.empty()) return result;
@@ -122,6 +122,7 @@ std::vector<std::uint8_t> observable(const sim::RayCaster& caster,
       }
       result[i] = seen ? 1 : 0;
     }
+    if (progress) progress->advance(r.size());
   });
   return result;
 }

@@ -5,6 +5,7 @@
 /// of either side of its surface, leaves the scene's bounding box through a side or the top
 /// without hitting anything. Reads the ground-truth mesh: for `eval` (and `sim`) only.
 
+#include <sweepmap/core/progress.hpp>
 #include <sweepmap/scene/mesh.hpp>
 #include <sweepmap/sim/raycaster.hpp>
 
@@ -36,10 +37,12 @@ struct ObservabilityParams {
   std::uint64_t seed = 7;
 };
 
-/// Marks each sample observable (1) or not (0). `caster` must hold the same mesh.
+/// Marks each sample observable (1) or not (0). `caster` must hold the same mesh. `progress`,
+/// when given, is advanced by one per sample.
 std::vector<std::uint8_t> observable(const sim::RayCaster& caster,
                                      const std::vector<SurfaceSample>& samples,
-                                     const ObservabilityParams& params = {});
+                                     const ObservabilityParams& params = {},
+                                     Progress* progress = nullptr);
 
 /// Convenience: the observable samples only.
 std::vector<SurfaceSample> observable_samples(const sim::RayCaster& caster,
