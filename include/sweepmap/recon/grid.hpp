@@ -1,0 +1,73 @@
+#pragma once
+/// \file
+/// The reconnaissance grid of DESIGN §2: a nadir lawn-mower pattern at a fixed altitude over the
+/// area of interest, split among K drones so that every drone's flight takes about the same
+/// time. Planned from what an operator knows — the area and a flight altitude — never from the
+/// mesh.
+
+#include <sweepmap/sim/camera_model.hpp>
+#include <sweepmap/sim/flight.hpp>
+
+#include <vector>
+
+namespace sweepmap::recon {
+
+struct ReconParams {
+  double gsd_m = 0.05;           ///< wanted ground-sample distance, m/px (sets R = gsd · f)
+  double altitude_m = 0.0;       ///< flight altitude (absolute z); ≤ 0: the DESIGN default
+  double safety_margin_m = 5.0;  ///< the default altitude clears the highest point by this
+  double side_overlap = 0.6;     ///< between neighbouring lanes
+  double front_overlap = 0.7;    ///< between consecutive photos on a lane
+  double speed_mps = 5.0;        ///< recon flies faster than the sweeps
+  double accel_mps2 = 2.0;
+  double yaw_rate_dps = 90.0;
+  double sample_hz = 20.0;
+  sim::CameraIntrinsics camera;
+};
+
+/// The area of interest as an operator gives it: a rectangle in x/y, the ground height and the
+/// highest point (both absolute z, metres), and where the drones take off.
+struct Area {
+  Vec2d min_xy = Vec2d::Zero(), max_xy = Vec2d::Zero();
+  double ground_z_m = 0.0;
+  double top_z_m = 0.0;
+  /// Take-off point (x, y); the depot is there at the recon altitude. Default (NaN): the middle
+  /// of the area's south edge.
+  Vec2d depot_xy = Vec2d::Constant(std::numeric_limits<double>::quiet_NaN());
+};
+
+/// One lane of the grid: a straight nadir pass from `start` to `end` at the recon altitude.
+struct Lane {
+  Vec3d start = Vec3d::Zero(), end = Vec3d::Zero();
+};
+
+struct DroneRecon {
+  int id = 0;
+  std::vector<sim::Waypoint> waypoints;  ///< depot → its share of the lanes → depot
+  int lanes = 0;                         ///< lanes (or parts of lanes) flown
+  double length_m = 0.0;
+  double time_s = 0.0;
+  sim::Flight flight;
+  std::vector<sim::Capture> captures;
+};
+
+struct ReconPlan {
+  double altitude_m = 0.0;
+  double range_m = 0.0;                                      ///< R = gsd · f, the resolution range
+  double footprint_across_m = 0.0, footprint_along_m = 0.0;  ///< on the ground
+  double lane_spacing_m = 0.0, trigger_spacing_m = 0.0;
+  bool lanes_along_x = true;
+  Vec3d depot = Vec3d::Zero();
+  std::vector<Lane> lanes;         ///< in boustrophedon order
+  std::vector<DroneRecon> drones;  ///< K entries; a drone may get nothing when K is large
+  double recon_time_s = 0.0;       ///< the longest drone's time
+};
+
+/// Default altitude (DESIGN §2 Resolution): the higher of ground + 0.8·R and top + margin.
+double default_altitude_m(const Area& area, const ReconParams& params);
+
+/// Plans the grid and its split among `drones` drones (≥ 1). Throws InputError on a degenerate
+/// area, an altitude not above the top of the area, or parameters out of range.
+ReconPlan plan_recon(const Area& area, int drones, const ReconParams& params = {});
+
+}  // namespace sweepmap::recon

@@ -1,0 +1,202 @@
+#include <sweepmap/core/error.hpp>
+#include <sweepmap/recon/grid.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+namespace sweepmap::recon {
+namespace {
+
+/// The whole boustrophedon path as a polyline; leg i (points i → i+1) captures when lane[i].
+struct Path {
+  std::vector<Vec3d> points;
+  std::vector<bool> capture;  // per leg
+  std::vector<double> s;      // arc length at each point
+  double length() const { return s.empty() ? 0.0 : s.back(); }
+
+  /// Point at arc length `at`, and the index of the leg it lies on.
+  Vec3d point_at(double at, std::size_t& leg) const {
+    leg = static_cast<std::size_t>(std::upper_bound(s.begin(), s.end(), at) - s.begin());
+    leg = std::clamp<std::size_t>(leg, 1, points.size() - 1) - 1;
+    const double span = s[leg + 1] - s[leg];
+    const double w = span > 0 ? std::clamp((at - s[leg]) / span, 0.0, 1.0) : 0.0;
+    return points[leg] + w * (points[leg + 1] - points[leg]);
+  }
+};
+
+/// The waypoints of a drone flying the path between arc lengths s0 and s1, from and back to
+/// the depot.
+std::vector<sim::Waypoint> piece_waypoints(const Path& path, const Vec3d& depot, double s0,
+                                           double s1) {
+  std::vector<sim::Waypoint> w;
+  w.push_back({depot, false});
+  std::size_t leg0, leg1;
+  const Vec3d a = path.point_at(s0, leg0);
+  const Vec3d b = path.point_at(s1, leg1);
+  w.push_back({a, false});
+  for (std::size_t leg = leg0; leg <= leg1; ++leg) {
+    const Vec3d end = leg == leg1 ? b : path.points[leg + 1];
+    w.push_back({end, static_cast<bool>(path.capture[leg])});
+  }
+  w.push_back({depot, false});
+  return w;
+}
+
+double wrap_deg(double a) {
+  a = std::fmod(a + 180.0, 360.0);
+  if (a < 0) a += 360.0;
+  return a - 180.0;
+}
+
+/// Closed-form time of a stop-and-go flight through the waypoints (as fly_straight_legs).
+double flight_time_s(const std::vector<sim::Waypoint>& w, const ReconParams& p) {
+  double t = 0.0;
+  double yaw = std::numeric_limits<double>::quiet_NaN();
+  for (std::size_t i = 1; i < w.size(); ++i) {
+    const Vec3d d = w[i].p_m - w[i - 1].p_m;
+    const double len = d.norm();
+    if (len < 1e-9) continue;
+    if (d.head<2>().norm() > 1e-6) {
+      const double heading = rad2deg(std::atan2(d.y(), d.x()));
+      if (!std::isnan(yaw)) t += std::abs(wrap_deg(heading - yaw)) / p.yaw_rate_dps;
+      yaw = heading;
+    }
+    t += sim::leg_time_s(len, p.speed_mps, p.accel_mps2);
+  }
+  return t;
+}
+
+void validate(const Area& area, int drones, const ReconParams& p) {
+  if (drones < 1 || drones > 1000) {
+    throw InputError("--drones " + std::to_string(drones) + ": must be between 1 and 1000");
+  }
+  const Vec2d ext = area.max_xy - area.min_xy;
+  if (!(ext.x() > 0.0 && ext.y() > 0.0) || !ext.allFinite()) {
+    throw InputError("recon area: its x and y extents must be positive");
+  }
+  auto in = [](double v, double lo, double hi) { return v >= lo && v <= hi; };
+  if (!in(p.side_overlap, 0.0, 0.95) || !in(p.front_overlap, 0.0, 0.95)) {
+    throw InputError("recon overlaps must be within [0, 0.95]");
+  }
+  if (!(p.gsd_m > 0.0) || !(p.speed_mps > 0.0) || !(p.accel_mps2 > 0.0) ||
+      !(p.yaw_rate_dps > 0.0) || !(p.sample_hz > 0.0)) {
+    throw InputError("recon gsd_m, speed, acceleration, yaw rate and sample rate must be positive");
+  }
+}
+
+}  // namespace
+
+double default_altitude_m(const Area& area, const ReconParams& p) {
+  const double range = p.gsd_m * p.camera.fx();
+  return std::max(area.ground_z_m + 0.8 * range, area.top_z_m + p.safety_margin_m);
+}
+
+ReconPlan plan_recon(const Area& area, int drones, const ReconParams& p) {
+  validate(area, drones, p);
+  ReconPlan plan;
+  plan.range_m = p.gsd_m * p.camera.fx();
+  plan.altitude_m = p.altitude_m > 0.0 ? p.altitude_m : default_altitude_m(area, p);
+  if (plan.altitude_m <= area.top_z_m) {
+    throw InputError("recon altitude " + std::to_string(plan.altitude_m) +
+                     " m is not above the area's highest point (" + std::to_string(area.top_z_m) +
+                     " m): raise it");
+  }
+  const double h = plan.altitude_m - area.ground_z_m;
+  plan.footprint_across_m = 2.0 * h * std::tan(0.5 * deg2rad(p.camera.hfov_deg));
+  plan.footprint_along_m = 2.0 * h * std::tan(0.5 * deg2rad(p.camera.vfov_deg));
+  plan.trigger_spacing_m = plan.footprint_along_m * (1.0 - p.front_overlap);
+
+  // Lanes along the longer side; u = along the lanes, w = across.
+  const Vec2d ext = area.max_xy - area.min_xy;
+  plan.lanes_along_x = ext.x() >= ext.y();
+  const int u = plan.lanes_along_x ? 0 : 1, w = 1 - u;
+  const double width = ext[w], spacing = plan.footprint_across_m * (1.0 - p.side_overlap);
+  int n = 1;
+  if (width > plan.footprint_across_m) {
+    n = static_cast<int>(std::ceil((width - plan.footprint_across_m) / spacing - 1e-9)) + 1;
+  }
+  plan.lane_spacing_m = n > 1 ? (width - plan.footprint_across_m) / (n - 1) : 0.0;
+  for (int i = 0; i < n; ++i) {
+    const double wc = n > 1
+                          ? area.min_xy[w] + 0.5 * plan.footprint_across_m + i * plan.lane_spacing_m
+                          : area.min_xy[w] + 0.5 * width;
+    Vec3d a, b;
+    a[u] = area.min_xy[u];
+    b[u] = area.max_xy[u];
+    a[w] = b[w] = wc;
+    a.z() = b.z() = plan.altitude_m;
+    if (i % 2) std::swap(a, b);
+    plan.lanes.push_back({a, b});
+  }
+
+  Vec2d depot_xy = area.depot_xy;
+  if (!depot_xy.allFinite())
+    depot_xy = Vec2d(0.5 * (area.min_xy.x() + area.max_xy.x()), area.min_xy.y());
+  plan.depot = Vec3d(depot_xy.x(), depot_xy.y(), plan.altitude_m);
+
+  Path path;
+  for (std::size_t i = 0; i < plan.lanes.size(); ++i) {
+    if (i > 0) path.capture.push_back(false);  // the turn across to the next lane
+    path.points.push_back(plan.lanes[i].start);
+    path.points.push_back(plan.lanes[i].end);
+    path.capture.push_back(true);
+  }
+  path.s.assign(path.points.size(), 0.0);
+  for (std::size_t i = 1; i < path.points.size(); ++i) {
+    path.s[i] = path.s[i - 1] + (path.points[i] - path.points[i - 1]).norm();
+  }
+  const double total = path.length();
+  auto piece_time = [&](double s0, double s1) {
+    return flight_time_s(piece_waypoints(path, plan.depot, s0, s1), p);
+  };
+
+  // Min-max split into contiguous pieces: bisection on the makespan T; for a given T each drone
+  // takes the longest piece it can fly within T (found by bisection on its end).
+  auto split = [&](double limit, std::vector<double>& cuts) {
+    cuts.assign(1, 0.0);
+    double s0 = 0.0;
+    for (int d = 0; d < drones && s0 < total; ++d) {
+      if (piece_time(s0, total) <= limit) {
+        s0 = total;
+      } else {
+        double lo = s0, hi = total;
+        for (int it = 0; it < 50; ++it) {
+          const double mid = 0.5 * (lo + hi);
+          (piece_time(s0, mid) <= limit ? lo : hi) = mid;
+        }
+        if (lo <= s0 + 1e-6) return false;  // cannot even start
+        s0 = lo;
+      }
+      cuts.push_back(s0);
+    }
+    return s0 >= total - 1e-6;
+  };
+  std::vector<double> cuts;
+  double lo = 0.0, hi = piece_time(0.0, total);
+  for (int it = 0; it < 60 && hi - lo > 1e-3; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (split(mid, cuts) ? hi : lo) = mid;
+  }
+  if (!split(hi, cuts)) split(piece_time(0.0, total), cuts);
+  cuts.back() = total;
+
+  sim::LegLimits lim{p.speed_mps, p.accel_mps2, p.yaw_rate_dps, p.sample_hz};
+  for (int d = 0; d < drones; ++d) {
+    DroneRecon dr;
+    dr.id = d;
+    if (d + 1 < static_cast<int>(cuts.size())) {
+      dr.waypoints = piece_waypoints(path, plan.depot, cuts[d], cuts[d + 1]);
+      for (const auto& wp : dr.waypoints) dr.lanes += wp.capture ? 1 : 0;
+      dr.flight = sim::fly_straight_legs(dr.waypoints, lim);
+      dr.captures = sim::trigger_by_distance(dr.flight, plan.trigger_spacing_m);
+      dr.length_m = dr.flight.length_m();
+      dr.time_s = dr.flight.duration_s();
+    }
+    plan.recon_time_s = std::max(plan.recon_time_s, dr.time_s);
+    plan.drones.push_back(std::move(dr));
+  }
+  return plan;
+}
+
+}  // namespace sweepmap::recon
