@@ -63,6 +63,12 @@ struct ReconPlan {
   double recon_time_s = 0.0;       ///< the longest drone's time
 };
 
+/// Voxel size chosen from the scene's size as the thesis did: 0.2 m for scenes up to ~100 m,
+/// 0.5 m up to ~300 m (Loarre, ~200 m), 0.7 m beyond (Zurich, ~500 m).
+inline double default_voxel_m(double max_extent_m) {
+  return max_extent_m <= 100.0 ? 0.2 : (max_extent_m <= 300.0 ? 0.5 : 0.7);
+}
+
 /// Default altitude (DESIGN §2 Resolution): the higher of ground + 0.8·R and top + margin.
 double default_altitude_m(const Area& area, const ReconParams& params);
 
