@@ -2,6 +2,7 @@
 #include "command.hpp"
 
 #include <sweepmap/core/error.hpp>
+#include <sweepmap/eval/coverage.hpp>
 #include <sweepmap/eval/prior_quality.hpp>
 #include <sweepmap/eval/top_view.hpp>
 #include <sweepmap/io/atomic_file.hpp>
@@ -73,9 +74,18 @@ int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
   map::save_map(run.map, dir / "map.smap");
 
   // Prior quality against the ground truth (eval).
-  const auto samples = eval::observable_samples(
-      world, eval::sample_surface(mesh, {1.0 / std::pow(p.tsdf.voxel_size_m, 2), args.seed}));
+  // DESIGN §4: about one sample per (v_s / 2)² of surface.
+  const double density = 4.0 / std::pow(p.tsdf.voxel_size_m, 2);
+  const auto samples =
+      eval::observable_samples(world, eval::sample_surface(mesh, {density, args.seed}));
   const auto quality = eval::prior_quality(run.map, world, samples, 2.0 * p.tsdf.voxel_size_m);
+
+  std::vector<eval::TimedCaptures> photos;
+  for (const auto& d : run.plan.drones) photos.push_back({&d.captures, 0.0});
+  eval::CoverageParams cp;
+  cp.range_m = run.plan.range_m;
+  cp.camera = p.grid.camera;
+  const auto coverage = eval::score_coverage(world, samples, photos, cp);
 
   nlohmann::json j;
   j["version"] = kVersion;
@@ -85,6 +95,8 @@ int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
   j["frames"] = run.frames;
   j["prior_surface_recall"] = quality.surface_recall;
   j["prior_rmse_m"] = quality.rmse_m;
+  j["coverage_recon"] = coverage.fraction();
+  j["samples"] = samples.size();
   j["prior_depth"] = args.prior_depth;
   j["voxel_m"] = p.tsdf.voxel_size_m;
   j["gsd_m"] = args.gsd;
@@ -129,6 +141,8 @@ int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
     std::printf("prior (%s, voxel %.2f m): surface recall %.1f %%, RMSE %.3f m\n",
                 args.prior_depth.c_str(), p.tsdf.voxel_size_m, 100.0 * quality.surface_recall,
                 quality.rmse_m);
+    std::printf("coverage of the recon photos alone: %.1f %% of %zu observable samples\n",
+                100.0 * coverage.fraction(), samples.size());
     std::printf("wrote %s/{map.smap, recon.json, recon.png}\n", args.out.c_str());
   }
   return 0;
