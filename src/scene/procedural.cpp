@@ -67,15 +67,19 @@ TriangleMesh make_bunker(const BunkerParams& p) {
   return m;
 }
 
-TriangleMesh make_box_city(const CityParams& p) {
-  TriangleMesh m;
+std::vector<Aabb> box_city_boxes(const CityParams& p) {
+  std::vector<Aabb> boxes;
   std::mt19937_64 rng(p.seed);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   const double pitch = p.lot_m + p.street_m;
   const double w = p.cols * pitch - p.street_m, h = p.rows * pitch - p.street_m;
   const Vec3d origin(-0.5 * w, -0.5 * h, 0.0);
-  add_ground(m, origin - Vec3d(p.margin_m, p.margin_m, 0),
-             origin + Vec3d(w + p.margin_m, h + p.margin_m, 0));
+  auto box = [&](const Vec3d& lo, const Vec3d& hi) {
+    Aabb b;
+    b.min = lo;
+    b.max = hi;
+    boxes.push_back(b);
+  };
   for (int r = 0; r < p.rows; ++r) {
     for (int c = 0; c < p.cols; ++c) {
       const double height = p.min_height_m + unit(rng) * (p.max_height_m - p.min_height_m);
@@ -88,21 +92,32 @@ TriangleMesh make_box_city(const CityParams& p) {
         for (int i = 0; i < 2; ++i) {
           for (int j = 0; j < 2; ++j) {
             const Vec3d pl = lo + Vec3d(i * (p.lot_m - pw), j * (p.lot_m - pw), 0.0);
-            add_box(m, pl, pl + Vec3d(pw, pw, floor));
+            box(pl, pl + Vec3d(pw, pw, floor));
           }
         }
-        add_box(m, lo + Vec3d(recess, recess, 0.0), Vec3d(hi.x() - recess, hi.y() - recess, floor));
-        add_box(m, Vec3d(lo.x(), lo.y(), floor), hi);
+        box(lo + Vec3d(recess, recess, 0.0), Vec3d(hi.x() - recess, hi.y() - recess, floor));
+        box(Vec3d(lo.x(), lo.y(), floor), hi);
       } else if (kind < p.arcade_fraction + p.overhang_fraction) {
         // Cantilevered slab half-way up one side.
-        add_box(m, lo, hi);
+        box(lo, hi);
         const double z = 0.5 * height, depth = 3.0;
-        add_box(m, Vec3d(lo.x(), lo.y() - depth, z), Vec3d(hi.x(), lo.y(), z + 0.6));
+        box(Vec3d(lo.x(), lo.y() - depth, z), Vec3d(hi.x(), lo.y(), z + 0.6));
       } else {
-        add_box(m, lo, hi);
+        box(lo, hi);
       }
     }
   }
+  return boxes;
+}
+
+TriangleMesh make_box_city(const CityParams& p) {
+  TriangleMesh m;
+  const double pitch = p.lot_m + p.street_m;
+  const double w = p.cols * pitch - p.street_m, h = p.rows * pitch - p.street_m;
+  const Vec3d origin(-0.5 * w, -0.5 * h, 0.0);
+  add_ground(m, origin - Vec3d(p.margin_m, p.margin_m, 0),
+             origin + Vec3d(w + p.margin_m, h + p.margin_m, 0));
+  for (const Aabb& b : box_city_boxes(p)) add_box(m, b.min, b.max);
   clean_mesh(m);
   return m;
 }

@@ -6,6 +6,7 @@
 #include <sweepmap/scene/mesh.hpp>
 
 #include <cstdint>
+#include <vector>
 
 namespace sweepmap::scene {
 
@@ -36,6 +37,8 @@ struct CityParams {
   std::uint64_t seed = 1;
 };
 TriangleMesh make_box_city(const CityParams& p);
+/// The solid boxes make_box_city builds (without the ground), for analytic distance fields.
+std::vector<Aabb> box_city_boxes(const CityParams& p);
 
 /// A bridge: a deck on pillars over a ground strip narrower than the deck's clearance allows
 /// to hide, so its underside is visible from the open air at the sides.
