@@ -1,12 +1,14 @@
 // sweepmap info SCENE [--json]: what the loader made of a scene file.
 #include "command.hpp"
 
+#include <sweepmap/map/map_file.hpp>
 #include <sweepmap/scene/load.hpp>
 #include <sweepmap/scene/stats.hpp>
 
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
+#include <filesystem>
 
 namespace sweepmap::cli {
 namespace {
@@ -21,6 +23,10 @@ struct InfoArgs {
 };
 
 int run_info(const InfoArgs& args) {
+  if (std::filesystem::path(args.scene.path).extension() == ".smap") {
+    std::fputs(map::describe_map_file(args.scene.path, args.json).c_str(), stdout);
+    return 0;
+  }
   const auto loaded = scene::load_scene(args.scene.path, args.scene.options());
   const auto stats = scene::compute_stats(loaded.mesh);
   nlohmann::json j;

@@ -1,0 +1,85 @@
+// TSDF integration throughput: the same 752×480 depth frames of the bunker scene, rendered once,
+// integrated at v_s = 0.2 m into a fresh map per iteration with 1 and 2 TBB threads.
+// Counters: ms per frame and updated voxels per second (wall), and the same per CPU second.
+// Voxblox's published figure for reference: about 20 ms per 640×480 scan at 0.2 m (fast integrator,
+// one core).
+#include <sweepmap/map/tsdf.hpp>
+#include <sweepmap/scene/procedural.hpp>
+#include <sweepmap/sim/camera.hpp>
+
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <cmath>
+#include <ctime>
+
+namespace {
+
+using namespace sweepmap;
+
+struct Frames {
+  std::vector<sim::DepthFrame> frames;
+  Frames() {
+    const scene::TriangleMesh mesh = scene::make_bunker(scene::BunkerParams{});
+    const sim::RayCaster caster(mesh);
+    // A recon-like pattern at 18 m (0.8·R above the ground) plus oblique facade views.
+    for (int i = 0; i < 12; ++i) {
+      sim::CameraPose p;
+      if (i < 6) {
+        p.position_m = Vec3d(-12.0 + 8.0 * (i % 3), i < 3 ? -6.0 : 6.0, 18.0);
+        p.gimbal_pitch_deg = -90.0;
+      } else {
+        const double a = deg2rad(60.0 * (i - 6));
+        p.position_m = Vec3d(-2.0 + 16.0 * std::cos(a), 16.0 * std::sin(a), 8.0);
+        p.body_yaw_deg = rad2deg(a) + 180.0;
+        p.gimbal_pitch_deg = -25.0;
+      }
+      frames.push_back(sim::render(caster, sim::CameraIntrinsics{}, p));
+    }
+  }
+};
+
+const Frames& frames() {
+  static const Frames f;
+  return f;
+}
+
+void BM_IntegrateFrames(benchmark::State& state) {
+  const auto& f = frames().frames;
+  map::TsdfParams params;
+  params.voxel_size_m = 0.2;
+  params.max_threads = static_cast<int>(state.range(0));
+  params.carve_stride_px = static_cast<int>(state.range(1));
+  std::size_t updated = 0, frames_done = 0;
+  double seconds = 0.0, cpu_seconds = 0.0;
+  for (auto _ : state) {
+    map::TsdfMap map(params);
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::clock_t c0 = std::clock();  // CPU time of all threads
+    for (const auto& frame : f) updated += map.integrate(frame).voxels_updated;
+    cpu_seconds += static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    frames_done += f.size();
+    benchmark::DoNotOptimize(map.layer().num_blocks());
+  }
+  state.counters["ms_per_frame"] = 1e3 * seconds / static_cast<double>(frames_done);
+  // CPU of all threads per frame: on a loaded machine wall time hides the real cost.
+  state.counters["cpu_ms_per_frame"] = 1e3 * cpu_seconds / static_cast<double>(frames_done);
+  state.counters["voxels_per_cpu_s"] = static_cast<double>(updated) / cpu_seconds;
+  state.counters["voxels_per_s"] = static_cast<double>(updated) / seconds;
+  state.counters["voxels_per_frame"] =
+      static_cast<double>(updated) / static_cast<double>(frames_done);
+}
+// Arguments: TBB threads, carve stride in pixels (0: automatic, the default; 4: dense).
+BENCHMARK(BM_IntegrateFrames)
+    ->Args({1, 0})
+    ->Args({2, 0})
+    ->Args({0, 0})
+    ->Args({1, 4})
+    ->ArgNames({"threads", "stride"})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2.0);
+
+}  // namespace
+
+BENCHMARK_MAIN();
