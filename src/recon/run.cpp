@@ -1,6 +1,7 @@
 #include <sweepmap/recon/run.hpp>
 
 #include <chrono>
+#include <cmath>
 
 namespace sweepmap::recon {
 namespace {
@@ -8,6 +9,58 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 }  // namespace
+
+void mark_flown_free(map::TsdfMap& map, const sim::Flight& flight, double radius_m) {
+  if (radius_m <= 0.0 || flight.samples.empty()) return;
+  auto& layer = map.layer();
+  const double v = map.voxel_size();
+  const float trunc = static_cast<float>(map.params().truncation_m());
+  const int r = static_cast<int>(std::ceil(radius_m / v));
+  // Points along the path at most a voxel apart.
+  std::vector<Vec3d> path;
+  for (std::size_t i = 0; i < flight.samples.size(); ++i) {
+    const Vec3d p = flight.samples[i].p;
+    if (!path.empty()) {
+      const Vec3d a = path.back();
+      const int n = static_cast<int>(std::floor((p - a).norm() / v));
+      for (int k = 1; k < n; ++k) path.push_back(a + (p - a) * (static_cast<double>(k) / n));
+    }
+    path.push_back(p);
+  }
+  for (const Vec3d& p : path) {
+    const Vec3i c = layer.voxel_index(p);
+    for (int dz = -r; dz <= r; ++dz) {
+      for (int dy = -r; dy <= r; ++dy) {
+        for (int dx = -r; dx <= r; ++dx) {
+          const Vec3i g = c + Vec3i(dx, dy, dz);
+          if ((layer.voxel_center(g) - p).norm() > radius_m) continue;
+          auto& block = layer.allocate_block(map::block_of_voxel(g));
+          auto& voxel = block.at(map::local_linear(g));
+          if (voxel.observed()) continue;
+          voxel.distance_m = trunc;
+          voxel.weight = 1.f;
+        }
+      }
+    }
+  }
+}
+
+void mark_box_free(map::TsdfMap& map, const Vec3d& min, const Vec3d& max) {
+  auto& layer = map.layer();
+  const float trunc = static_cast<float>(map.params().truncation_m());
+  const Vec3i lo = layer.voxel_index(min), hi = layer.voxel_index(max);
+  for (int z = lo.z(); z <= hi.z(); ++z) {
+    for (int y = lo.y(); y <= hi.y(); ++y) {
+      for (int x = lo.x(); x <= hi.x(); ++x) {
+        const Vec3i g(x, y, z);
+        auto& voxel = layer.allocate_block(map::block_of_voxel(g)).at(map::local_linear(g));
+        if (voxel.observed()) continue;
+        voxel.distance_m = trunc;
+        voxel.weight = 1.f;
+      }
+    }
+  }
+}
 
 ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
                    const ReconRunParams& params, Progress* progress) {
@@ -40,6 +93,15 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
       ++run.frames;
       if (progress) progress->advance();
     }
+  }
+  for (const auto& drone : run.plan.drones) {
+    mark_flown_free(run.map, drone.flight, params.flown_free_radius_m);
+  }
+  if (params.free_above_top && run.plan.altitude_m > area.top_z_m + 1.0) {
+    const Vec3d margin(10.0, 10.0, 0.0);
+    mark_box_free(run.map,
+                  Vec3d(area.min_xy.x(), area.min_xy.y(), area.top_z_m + 1.0) - margin,
+                  Vec3d(area.max_xy.x(), area.max_xy.y(), run.plan.altitude_m + 3.0) + margin);
   }
   return run;
 }

@@ -18,6 +18,12 @@ struct ReconRunParams {
   SparseDepthParams sparse;
   map::TsdfParams tsdf;
   double follower_lag_s = 0.0;  ///< first-order position/yaw lag of the follower (0: ideal)
+  /// The drones flew through their own path, so space within this radius of it is known to be
+  /// free: unobserved voxels there are marked free (0 disables).
+  double flown_free_radius_m = 3.0;
+  /// The operator states the area's highest point (Area::top_z_m): the unobserved space of the
+  /// area between 1 m above it and 3 m above the recon altitude is free by that statement.
+  bool free_above_top = true;
   std::uint64_t seed = 1;
 };
 
@@ -27,6 +33,14 @@ struct ReconRun {
   std::size_t frames = 0;
   double render_s = 0.0, depth_s = 0.0, integrate_s = 0.0;  ///< wall time per step
 };
+
+/// Marks the unobserved voxels within `radius_m` of the flown path as free (weight 1, distance
+/// at the truncation), as a drone that flew there knows. Observed voxels are left as they are.
+void mark_flown_free(map::TsdfMap& map, const sim::Flight& flight, double radius_m);
+
+/// Marks the unobserved voxels of the box [min, max] free (the operator's knowledge that nothing
+/// stands there).
+void mark_box_free(map::TsdfMap& map, const Vec3d& min, const Vec3d& max);
 
 /// Runs the recon. The TSDF's best-view range defaults to the grid's R; the map is in the
 /// world's (mesh-local) frame.

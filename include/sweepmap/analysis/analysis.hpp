@@ -1,0 +1,105 @@
+#pragma once
+/// \file
+/// Analysis of the coarse prior map M (DESIGN §2 Analysis, thesis §4.2, eqs 4.1–4.5): which
+/// voxels are surface, which surfaces were seen well or poorly by the recon, which unobserved
+/// voxels are accessible from free space, and the targets M_t = M_s ∪ M_u with their normals.
+///
+/// Output is plain arrays (one entry per classified voxel) so the next stages and other tools
+/// can use them without the map.
+
+#include <sweepmap/core/types.hpp>
+#include <sweepmap/map/esdf.hpp>
+#include <sweepmap/map/tsdf.hpp>
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <vector>
+
+namespace sweepmap::analysis {
+
+/// How a surface voxel counts as poorly observed.
+enum class PoorRule : std::uint8_t {
+  /// Default (DESIGN §2): poorly observed unless the best-view layer holds a view within the
+  /// resolution range R at incidence below θ_t — the rule the scorer applies.
+  BestView = 0,
+  /// The thesis's eq 4.2 read as meant: the mean observation direction o_m makes an angle above
+  /// θ_t with the normal, −o_m·n_m < cos θ_t.
+  MeanDirection = 1,
+};
+
+/// What a classified voxel is.
+enum class VoxelKind : std::uint8_t {
+  WellObserved = 0,    ///< surface (4.1) seen well enough
+  PoorlyObserved = 1,  ///< surface seen too obliquely (M_s, 4.2)
+  Unobserved = 2,      ///< accessible unobserved (M_u, 4.4)
+};
+
+struct AnalysisParams {
+  PoorRule rule = PoorRule::BestView;
+  double theta_t_deg = 45.0;  ///< incidence threshold θ_t
+  /// Resolution range R = gsd · f (m). BestView: a best view farther than this does not count.
+  double range_m = 22.4;
+  /// Heuristic of thesis §4.2 (off by default): surface voxels whose TSDF weight is below this
+  /// (few or distant observations) count as poorly observed. 0 disables.
+  double min_weight = 0.0;
+  /// ESDF normals are averaged over the (2r+1)³ neighbourhood with r = this (voxels).
+  int esdf_normal_radius = 1;
+  /// Normals of accessible unobserved voxels: the mean direction towards the free voxels in the
+  /// (2r+1)³ window, r = this (voxels; 1 is the thesis's 26-neighbourhood).
+  int unobserved_normal_radius = 3;
+  /// Normal smoothing passes over the 26-neighbourhood of the targets (only neighbours within
+  /// 60° take part, so edges stay sharp).
+  int smoothing_passes = 2;
+  /// An accessible unobserved voxel counts only when an observed, non-free voxel (surface or
+  /// inside) lies within this many voxels: unobserved space far from any surface (the edge of
+  /// the carved frustum high in the air) is not a surface to look at.
+  int unobserved_surface_gap_voxels = 4;
+  /// Optional region of interest (map frame): targets outside it are ignored. Empty: all.
+  Aabb region;
+  bool keep_well_observed = true;  ///< also list the well-observed surface voxels in the output
+};
+
+/// Per-voxel result arrays (same length, map frame). Sorted by voxel index (z, y, x) so the
+/// output is deterministic.
+struct Analysis {
+  double voxel_size_m = 0.0;
+  std::vector<Vec3i> voxels;     ///< voxel indices
+  std::vector<Vec3d> positions;  ///< voxel centres p_m, m
+  std::vector<Vec3f> normals;    ///< unit normals n_m (smoothed), pointing to free space
+  std::vector<VoxelKind> kinds;
+
+  std::size_t surface = 0, well_observed = 0, poorly_observed = 0, unobserved = 0;
+  std::size_t free = 0;       ///< free voxels (4.3)
+  std::size_t no_normal = 0;  ///< surface voxels dropped: no ESDF normal
+  double seconds = 0.0;       ///< wall time of analyse()
+
+  std::size_t size() const { return positions.size(); }
+  std::size_t targets() const { return poorly_observed + unobserved; }
+  bool is_target(std::size_t i) const { return kinds[i] != VoxelKind::WellObserved; }
+};
+
+/// The targets M_t of an analysis as their own arrays (indices into the analysis kept).
+struct Targets {
+  double voxel_size_m = 0.0;
+  std::vector<Vec3i> voxels;
+  std::vector<Vec3d> positions;
+  std::vector<Vec3f> normals;
+  std::vector<VoxelKind> kinds;
+  std::vector<std::uint32_t> source;  ///< index into Analysis arrays
+  std::size_t size() const { return positions.size(); }
+};
+
+/// Classifies the map. `esdf` must be built from `tsdf`. TBB over blocks.
+Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf,
+                 const AnalysisParams& params = {});
+
+/// The targets M_t = M_s ∪ M_u of an analysis.
+Targets targets_of(const Analysis& a);
+
+/// Writes the analysis as a coloured PLY point cloud (green well, red poor, blue unobserved),
+/// positions shifted by `origin_m` into the scene file's frame, with normals.
+void write_analysis_ply(const std::filesystem::path& path, const Analysis& a,
+                        const Vec3d& origin_m = Vec3d::Zero());
+
+}  // namespace sweepmap::analysis

@@ -1,0 +1,99 @@
+#pragma once
+/// \file
+/// The whole mission of DESIGN §1, in a few lines of C++:
+///
+///     sweepmap::Mission mission(params);
+///     const auto result = mission.run(mesh);          // recon → … → execution → scoring
+///     sweepmap::write_outputs(result, mesh, "out/");  // plan.json, report.json, report.md, …
+///
+/// The ground-truth mesh is handed to the simulator (what the cameras see) and the scorer only.
+/// Every planning stage — map, analysis, clustering, sweeps, VRP, trajectories — works from the
+/// prior map built from the simulated recon photos; the recon grid from the area and altitude an
+/// operator would set (the scene's bounding box).
+
+#include <sweepmap/analysis/analysis.hpp>
+#include <sweepmap/cluster/dbscan.hpp>
+#include <sweepmap/core/progress.hpp>
+#include <sweepmap/eval/coverage.hpp>
+#include <sweepmap/eval/prior_quality.hpp>
+#include <sweepmap/eval/trajectory_audit.hpp>
+#include <sweepmap/map/esdf.hpp>
+#include <sweepmap/pipeline/params.hpp>
+#include <sweepmap/recon/run.hpp>
+#include <sweepmap/scene/mesh.hpp>
+#include <sweepmap/sweep/sweep.hpp>
+#include <sweepmap/traj/planner.hpp>
+#include <sweepmap/vrp/sweeps.hpp>
+
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace sweepmap {
+
+/// What one drone does after the recon.
+struct DronePlan {
+  int id = 0;
+  std::vector<int> sweeps;             ///< sweep ids in flying order
+  traj::DroneTrajectory trajectory;    ///< planned on the prior map
+  sim::Flight flight;                  ///< as flown by the follower
+  std::vector<sim::Capture> captures;  ///< photos at the trigger rate
+  eval::Validation audit;              ///< clearance and limits against the ground truth
+};
+
+/// The scores of DESIGN §4.
+struct MissionScores {
+  std::size_t samples = 0;         ///< observable ground-truth samples
+  double coverage = 0.0;           ///< recon + plan photos
+  double coverage_recon = 0.0;     ///< recon photos alone
+  double fine_coverage = 0.0;      ///< fine TSDF surface within fine_voxel_m of the samples
+  double fine_rmse_m = 0.0;
+  double min_clearance_m = 0.0;    ///< over every drone's trajectory, to the ground truth
+  int safety_violations = 0;       ///< samples closer than the safety radius
+  int collisions = 0;              ///< steps through the mesh, or samples within 5 cm of it
+  std::vector<std::pair<double, double>> coverage_over_time;  ///< (mission time s, coverage)
+  eval::CoverageResult detail;     ///< per sample
+  std::vector<eval::SurfaceSample> sample_points;
+};
+
+struct MissionResult {
+  PipelineParams params;  ///< as resolved (voxel size, safety radius filled in)
+  recon::ReconRun recon;
+  std::shared_ptr<map::Esdf> esdf;
+  analysis::Analysis analysis;
+  analysis::Targets targets;
+  cluster::Clustering clustering;
+  sweep::SweepSet sweeps;
+  vrp::SweepRouting routing;
+  std::vector<DronePlan> drones;
+  MissionScores scores;
+  double mission_time_s = 0.0;  ///< recon + the longest drone
+  double longest_drone_s = 0.0;
+  std::map<std::string, double> stage_seconds;
+  std::vector<std::string> warnings;
+};
+
+class Mission {
+ public:
+  explicit Mission(PipelineParams params, bool quiet = false);
+  /// Runs every stage on the ground-truth `world` mesh (mesh-local frame) in simulation.
+  MissionResult run(const scene::TriangleMesh& world) const;
+
+ private:
+  PipelineParams params_;
+  bool quiet_;
+};
+
+/// Resolves the automatic parameters (voxel size from the scene size, safety radius from the
+/// voxel size) for a scene whose larger horizontal extent is `extent_m`.
+PipelineParams resolve_params(PipelineParams params, double extent_m);
+
+/// Writes plan.json, report.json, report.md, PNG plots and PLY files into `dir` (positions in
+/// the scene file's frame: local + mesh.origin_m). Every file is written atomically.
+void write_outputs(const MissionResult& result, const scene::TriangleMesh& world,
+                   const sim::RayCaster& world_caster, const std::filesystem::path& dir,
+                   const std::string& scene_name);
+
+}  // namespace sweepmap

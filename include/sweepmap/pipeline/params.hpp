@@ -1,0 +1,54 @@
+#pragma once
+/// \file
+/// Every parameter of the mission, in one struct with documented defaults and units, loadable
+/// from a JSON config file. `sweepmap config --dump` prints the defaults; loading rejects an
+/// unknown key or a value out of range with a message naming the key.
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+namespace sweepmap {
+
+struct PipelineParams {
+  // Mission
+  int drones = 4;
+  std::uint64_t seed = 1;
+  double voxel_m = 0.0;          ///< prior map voxel; 0: from the scene size (0.2/0.5/0.7 m)
+  double gsd_m = 0.05;           ///< wanted ground-sample distance, m/px (R = gsd · f)
+  double theta_t_deg = 45.0;     ///< a view counts when its incidence is below this
+  double safety_radius_m = 0.0;  ///< 0: max(1.5 m, 4 · voxel) — the prior's resolution
+  double v_max_mps = 2.0;
+  double a_max_mps2 = 0.9;
+  // Camera (the same on every drone)
+  int width_px = 752, height_px = 480;
+  double hfov_deg = 80.0, vfov_deg = 55.0;
+  double trigger_hz = 1.0;       ///< photos per second after the recon
+  double front_overlap = 0.8;    ///< sweep speed: consecutive photos overlap this much
+  // Recon
+  double recon_altitude_m = 0.0;  ///< absolute, file frame; 0: DESIGN §2 default
+  double recon_side_overlap = 0.6, recon_front_overlap = 0.7;
+  double recon_speed_mps = 5.0, recon_accel_mps2 = 2.0;
+  std::string prior_depth = "completed";  ///< "completed" or "gt"
+  // Simulation and scoring
+  double follower_lag_s = 0.0;   ///< first-order lag of the position controller
+  double sample_density_per_m2 = 0.0;  ///< scoring samples; 0: one per (voxel / 2)²
+  double fine_voxel_m = 0.1;     ///< fine TSDF of the captured views (thesis Table III)
+  bool fine_tsdf = true;         ///< build the fine reconstruction and score it
+  // Global planner
+  std::int64_t vrp_iterations = 3000;  ///< search rounds (deterministic for the seed)
+  double vrp_time_limit_s = 30.0;      ///< safety cap on the search's wall time
+};
+
+/// The defaults as JSON text (every key, with units in the key names).
+std::string dump_params_json(const PipelineParams& params);
+/// Reads a JSON config: keys override `base`. Throws InputError naming the file and the key on
+/// an unknown key, a wrong type or a value out of range.
+PipelineParams load_params_json(const std::filesystem::path& path, PipelineParams base = {});
+/// The same from a string (`source` names it in errors).
+PipelineParams parse_params_json(const std::string& text, const std::string& source,
+                                 PipelineParams base = {});
+/// Checks ranges (also for values set from the command line); throws InputError naming the key.
+void validate_params(const PipelineParams& params);
+
+}  // namespace sweepmap

@@ -1,0 +1,362 @@
+// The mission: recon → prior map → analysis → clusters → sweeps → min-max VRP → trajectories →
+// execution in the simulator → scoring.
+#include <sweepmap/core/error.hpp>
+#include <sweepmap/map/mesh.hpp>
+#include <sweepmap/pipeline/mission.hpp>
+#include <sweepmap/scene/stats.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+namespace sweepmap {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+void say(bool quiet, const char* fmt, double a = 0, double b = 0, double c = 0) {
+  if (quiet) return;
+  std::fprintf(stderr, fmt, a, b, c);
+}
+
+sim::CameraIntrinsics camera_of(const PipelineParams& p) {
+  sim::CameraIntrinsics k;
+  k.width_px = p.width_px;
+  k.height_px = p.height_px;
+  k.hfov_deg = p.hfov_deg;
+  k.vfov_deg = p.vfov_deg;
+  return k;
+}
+
+/// Is the straight segment a → b at least `clearance` from every surface in the prior (unknown
+/// space counts as blocked)?
+bool segment_free(const map::DistanceField& field, const Vec3d& a, const Vec3d& b,
+                  double clearance, double step) {
+  const double len = (b - a).norm();
+  const int n = std::max(1, static_cast<int>(std::ceil(len / step)));
+  for (int i = 0; i <= n; ++i) {
+    const auto s = field.query(a + (b - a) * (static_cast<double>(i) / n));
+    if (!s || s->distance_m < clearance) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+PipelineParams resolve_params(PipelineParams p, double extent_m) {
+  validate_params(p);
+  if (p.voxel_m <= 0.0) p.voxel_m = recon::default_voxel_m(extent_m);
+  if (p.safety_radius_m <= 0.0) p.safety_radius_m = std::max(1.5, 4.0 * p.voxel_m);
+  return p;
+}
+
+Mission::Mission(PipelineParams params, bool quiet) : params_(std::move(params)), quiet_(quiet) {
+  validate_params(params_);
+}
+
+MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
+  MissionResult r;
+  const scene::SceneStats stats = scene::compute_stats(world_mesh);
+  if (stats.triangles == 0) throw InputError("the scene has no triangles");
+  r.params = resolve_params(params_, stats.bounds_local.size().head<2>().maxCoeff());
+  const PipelineParams& p = r.params;
+  const sim::CameraIntrinsics camera = camera_of(p);
+  const double range_m = p.gsd_m * camera.fx();
+
+  // The simulator's view of the world: only the cameras and the scorer use it.
+  const sim::RayCaster world(world_mesh);
+
+  // ---- Recon and prior map (what an operator knows: the area, the ground, the top).
+  recon::Area area;
+  area.min_xy = stats.bounds_local.min.head<2>();
+  area.max_xy = stats.bounds_local.max.head<2>();
+  area.ground_z_m = stats.ground_height_m - world_mesh.origin_m.z();
+  area.top_z_m = stats.bounds_local.max.z();
+  recon::ReconRunParams rp;
+  rp.grid.gsd_m = p.gsd_m;
+  rp.grid.camera = camera;
+  if (p.recon_altitude_m != 0.0) rp.grid.altitude_m = p.recon_altitude_m - world_mesh.origin_m.z();
+  rp.grid.side_overlap = p.recon_side_overlap;
+  rp.grid.front_overlap = p.recon_front_overlap;
+  rp.grid.speed_mps = p.recon_speed_mps;
+  rp.grid.accel_mps2 = p.recon_accel_mps2;
+  rp.grid.safety_margin_m = std::max(5.0, p.safety_radius_m);
+  rp.depth = recon::parse_prior_depth(p.prior_depth);
+  rp.sparse.seed = p.seed;
+  rp.seed = p.seed;
+  rp.follower_lag_s = p.follower_lag_s;
+  rp.tsdf.voxel_size_m = p.voxel_m;
+  rp.tsdf.max_range_m = std::max(100.0, 2.0 * range_m);
+  auto t0 = Clock::now();
+  {
+    const recon::ReconPlan preview = recon::plan_recon(area, p.drones, rp.grid);
+    std::size_t frames = 0;
+    for (const auto& d : preview.drones) frames += d.captures.size();
+    Progress progress("recon flight + prior map", frames, quiet_);
+    r.recon = recon::run_recon(world, area, p.drones, rp, &progress);
+  }
+  r.recon.map.origin_m = world_mesh.origin_m;
+  r.esdf = std::make_shared<map::Esdf>(r.recon.map);
+  r.stage_seconds["map"] = since(t0);
+
+  // ---- Analysis, clustering, sweeps: on the prior alone.
+  t0 = Clock::now();
+  analysis::AnalysisParams ap;
+  ap.theta_t_deg = p.theta_t_deg;
+  ap.range_m = range_m;
+  r.analysis = analysis::analyse(r.recon.map, *r.esdf, ap);
+  r.targets = analysis::targets_of(r.analysis);
+  r.stage_seconds["analysis"] = since(t0);
+  say(quiet_, "[analysis] %.0f targets of %.0f surface voxels\n",
+      static_cast<double>(r.targets.size()), static_cast<double>(r.analysis.surface));
+
+  t0 = Clock::now();
+  r.clustering = cluster::perception_dbscan(r.targets.positions, r.targets.normals, p.voxel_m);
+  r.stage_seconds["clustering"] = since(t0);
+
+  t0 = Clock::now();
+  sweep::SweepParams sp;
+  sp.camera = camera;
+  sp.gsd_m = p.gsd_m;
+  sp.theta_t_deg = p.theta_t_deg;
+  // Sweeps keep room to manoeuvre: the trajectory must reach them at speed from any side.
+  sp.safety_radius_m = p.safety_radius_m + 0.5;
+  r.sweeps = sweep::make_sweeps(r.clustering, r.targets.positions, r.targets.normals, p.voxel_m,
+                                *r.esdf, sp);
+  r.stage_seconds["sweeps"] = since(t0);
+  say(quiet_, "[sweeps] %.0f clusters, %.0f sweeps\n",
+      static_cast<double>(r.clustering.clusters.size()),
+      static_cast<double>(r.sweeps.sweeps.size()));
+
+  // ---- Min-max VRP over the sweeps, in seconds of flight.
+  t0 = Clock::now();
+  traj::TrajParams tp;
+  tp.v_max_mps = p.v_max_mps;
+  tp.a_max_mps2 = p.a_max_mps2;
+  tp.safety_radius_m = p.safety_radius_m;
+  tp.ground_z_m = area.ground_z_m;
+  tp.trigger.trigger_hz = p.trigger_hz;
+  tp.trigger.front_overlap = p.front_overlap;
+  tp.trigger.along_track_fov_deg = p.hfov_deg;
+  const map::DistanceField& field = *r.esdf;
+  // A sweep whose ends the drone cannot reach safely on the prior (inside the safety radius, or
+  // in unknown space) is not flown.
+  {
+    std::vector<sweep::Sweep> kept;
+    for (const auto& s : r.sweeps.sweeps) {
+      const auto a = field.query(s.entry_m), b = field.query(s.exit_m);
+      if (a && b && a->distance_m >= p.safety_radius_m && b->distance_m >= p.safety_radius_m) {
+        kept.push_back(s);
+      } else {
+        r.sweeps.unplaced.push_back({s.cluster, s.pass, "an entrance is not safely reachable"});
+      }
+    }
+    r.sweeps.sweeps = std::move(kept);
+  }
+  std::vector<vrp::Sweep> vrp_sweeps;
+  std::vector<double> sweep_speed;
+  for (const auto& s : r.sweeps.sweeps) {
+    const double v = traj::sweep_speed_mps(s.standoff_m, tp.trigger, p.v_max_mps);
+    const double speed = std::max(v, tp.min_sweep_speed_mps);
+    sweep_speed.push_back(speed);
+    vrp_sweeps.push_back({s.entry_m, s.exit_m, s.length_m() / speed});
+  }
+  const double top = r.recon.plan.altitude_m;
+  const double clearance = p.safety_radius_m, step = p.voxel_m;
+  const vrp::TransitCost transit = [&](const Vec3d& a, const Vec3d& b) {
+    if (segment_free(field, a, b, clearance, step)) return (b - a).norm() / p.v_max_mps;
+    // Over the top (thesis §4.4): climb to the recon altitude, cross, descend.
+    const double up = std::max(0.0, top - a.z()), down = std::max(0.0, top - b.z());
+    return (up + (b - a).head<2>().norm() + down) / p.v_max_mps;
+  };
+  const Vec3d depot = r.recon.plan.depot;
+  if (!vrp_sweeps.empty()) {
+    vrp::SweepRoutingOptions vo;
+    vo.solver.seed = p.seed;
+    vo.solver.max_iterations = p.vrp_iterations;
+    vo.solver.time_limit_s = p.vrp_time_limit_s;
+    r.routing = vrp::route_sweeps(vrp_sweeps, depot, p.drones, transit, vo);
+  } else {
+    r.routing.drones.assign(p.drones, {});
+    r.warnings.push_back("no sweeps: the prior shows no poorly observed surface");
+  }
+  r.stage_seconds["vrp"] = since(t0);
+
+  // ---- Trajectories on the ESDF.
+  t0 = Clock::now();
+  std::vector<traj::DroneTask> tasks;
+  for (int d = 0; d < p.drones; ++d) {
+    traj::DroneTask task;
+    task.depot_m = depot;
+    if (d < static_cast<int>(r.routing.drones.size())) {
+      for (const auto& ds : r.routing.drones[d]) {
+        const auto& s = r.sweeps.sweeps[ds.sweep];
+        traj::Sweep ts = s.to_traj(sweep_speed[ds.sweep]);
+        if (ds.reversed) std::swap(ts.entry_m, ts.exit_m);
+        task.sweeps.push_back(ts);
+      }
+    }
+    tasks.push_back(std::move(task));
+  }
+  std::vector<traj::DroneTrajectory> trajs(p.drones);
+  {
+    std::vector<traj::DroneTask> busy;
+    std::vector<int> index;
+    for (int d = 0; d < p.drones; ++d) {
+      if (!tasks[d].sweeps.empty()) {
+        busy.push_back(tasks[d]);
+        index.push_back(d);
+      }
+    }
+    say(quiet_, "[trajectory] planning %.0f drones\n", static_cast<double>(busy.size()));
+    const auto planned = traj::plan_drones(field, busy, tp);
+    for (std::size_t i = 0; i < planned.size(); ++i) trajs[index[i]] = planned[i];
+  }
+  // A transit the planner could not make safe on the prior is never flown: drop the sweep it
+  // leads to (or the last one, for the way home) and plan that drone again.
+  for (int d = 0; d < p.drones; ++d) {
+    const int rounds = static_cast<int>(tasks[d].sweeps.size());
+    for (int round = 0; round < rounds && !trajs[d].ok && !tasks[d].sweeps.empty(); ++round) {
+      int culprit = -1;
+      const auto& samples = trajs[d].samples;
+      for (std::size_t i = 0; i < samples.size() && culprit < 0; ++i) {
+        if (samples[i].sweep >= 0) continue;
+        const auto q = field.query(samples[i].p);
+        if (q && q->distance_m >= p.safety_radius_m) continue;
+        for (std::size_t k = i; k < samples.size(); ++k) {
+          if (samples[k].sweep >= 0) {
+            culprit = samples[k].sweep;
+            break;
+          }
+        }
+        if (culprit < 0) culprit = static_cast<int>(tasks[d].sweeps.size()) - 1;
+      }
+      if (culprit < 0) break;  // not ok for another reason (e.g. limits): keep and report
+      r.warnings.push_back("drone " + std::to_string(d) + ": dropped a sweep whose transit " +
+                           "could not be made safe on the prior");
+      tasks[d].sweeps.erase(tasks[d].sweeps.begin() + culprit);
+      r.routing.drones[d].erase(r.routing.drones[d].begin() + culprit);
+      trajs[d] = tasks[d].sweeps.empty() ? traj::DroneTrajectory{}
+                                         : traj::plan_drone(field, tasks[d], tp);
+    }
+    if (!trajs[d].ok && !tasks[d].sweeps.empty()) {
+      // Still not safe on the prior: this drone stays home rather than fly a risky plan.
+      r.warnings.push_back("drone " + std::to_string(d) +
+                           ": no safe trajectory on the prior; it stays home");
+      tasks[d].sweeps.clear();
+      r.routing.drones[d].clear();
+      trajs[d] = {};
+    }
+  }
+  r.stage_seconds["trajectory"] = since(t0);
+
+  // ---- Execution in the simulator and scoring.
+  t0 = Clock::now();
+  eval::ValidationParams vp;
+  vp.safety_radius_m = p.safety_radius_m;
+  vp.v_max_mps = p.v_max_mps;
+  vp.a_max_mps2 = p.a_max_mps2;
+  r.scores.min_clearance_m = std::numeric_limits<double>::infinity();
+  for (int d = 0; d < p.drones; ++d) {
+    DronePlan dp;
+    dp.id = d;
+    if (d < static_cast<int>(r.routing.drones.size())) {
+      for (const auto& ds : r.routing.drones[d]) dp.sweeps.push_back(r.sweeps.sweeps[ds.sweep].id);
+    }
+    dp.trajectory = std::move(trajs[d]);
+    for (const auto& w : dp.trajectory.warnings) {
+      r.warnings.push_back("drone " + std::to_string(d) + ": " + w);
+    }
+    if (!dp.trajectory.samples.empty()) {
+      sim::Flight reference;
+      for (const auto& s : dp.trajectory.samples) {
+        sim::FlightSample f;
+        f.t_s = s.t_s;
+        f.p = s.p;
+        f.v = s.v;
+        f.a = s.a;
+        f.yaw_deg = s.yaw_deg;
+        f.gimbal_pitch_deg = s.gimbal_pitch_deg;
+        f.gimbal_yaw_deg = s.gimbal_yaw_deg;
+        f.capture = true;  // the camera shoots at its fixed rate the whole flight
+        reference.samples.push_back(f);
+      }
+      dp.flight = sim::follow(reference, p.follower_lag_s);
+      dp.captures = sim::trigger_by_time(dp.flight, 1.0 / p.trigger_hz);
+      dp.audit = eval::validate(dp.trajectory, world, vp);
+      r.scores.min_clearance_m = std::min(r.scores.min_clearance_m, dp.audit.min_clearance_m);
+      r.scores.safety_violations += dp.audit.clearance_violations;
+      r.longest_drone_s = std::max(r.longest_drone_s, dp.trajectory.duration_s);
+    }
+    r.drones.push_back(std::move(dp));
+  }
+  // Collisions: steps through the mesh, or samples within 5 cm of it.
+  for (const auto& dp : r.drones) {
+    r.scores.collisions += dp.audit.crossings;
+    for (const auto& s : dp.trajectory.samples) {
+      if (world.closest_point(s.p.cast<float>(), 0.05f).distance_m <= 0.05f) ++r.scores.collisions;
+    }
+  }
+  if (!std::isfinite(r.scores.min_clearance_m)) r.scores.min_clearance_m = 0.0;
+  r.mission_time_s = r.recon.plan.recon_time_s + r.longest_drone_s;
+
+  // Coverage (DESIGN §4).
+  const double density =
+      p.sample_density_per_m2 > 0.0 ? p.sample_density_per_m2 : 4.0 / (p.voxel_m * p.voxel_m);
+  r.scores.sample_points =
+      eval::observable_samples(world, eval::sample_surface(world_mesh, {density, p.seed}));
+  r.scores.samples = r.scores.sample_points.size();
+  eval::CoverageParams cp;
+  cp.theta_t_deg = p.theta_t_deg;
+  cp.range_m = range_m;
+  cp.camera = camera;
+  std::vector<eval::TimedCaptures> recon_photos, all_photos;
+  for (const auto& d : r.recon.plan.drones) {
+    recon_photos.push_back({&d.captures, 0.0});
+    all_photos.push_back({&d.captures, 0.0});
+  }
+  for (const auto& d : r.drones) all_photos.push_back({&d.captures, r.recon.plan.recon_time_s});
+  r.scores.detail = eval::score_coverage(world, r.scores.sample_points, all_photos, cp);
+  r.scores.coverage = r.scores.detail.fraction();
+  r.scores.coverage_recon =
+      eval::score_coverage(world, r.scores.sample_points, recon_photos, cp).fraction();
+  for (int i = 0; i <= 40; ++i) {
+    const double t = r.mission_time_s * i / 40.0;
+    r.scores.coverage_over_time.emplace_back(t, r.scores.detail.fraction_at(t));
+  }
+
+  // The thesis's Table III: a fine TSDF of the captured views, scored against the truth.
+  if (p.fine_tsdf) {
+    map::TsdfParams fp;
+    fp.voxel_size_m = p.fine_voxel_m;
+    fp.max_range_m = range_m;
+    fp.best_view_range_m = 0.0;
+    fp.no_hit_range_m = 0.0;
+    map::TsdfMap fine(fp);
+    std::size_t frames = 0;
+    for (const auto& tc : all_photos) frames += tc.captures->size();
+    Progress progress("fine reconstruction", frames, quiet_);
+    sim::RenderOptions ro;
+    ro.max_range_m = static_cast<float>(range_m);
+    sim::DepthFrame frame;
+    for (const auto& tc : all_photos) {
+      for (const auto& c : *tc.captures) {
+        sim::render(world, camera, c.pose, frame, ro);
+        fine.integrate(frame);
+        progress.advance();
+      }
+    }
+    progress.finish();
+    const auto q = eval::prior_quality(fine, world, r.scores.sample_points, p.fine_voxel_m);
+    r.scores.fine_coverage = q.surface_recall;
+    r.scores.fine_rmse_m = q.rmse_m;
+  }
+  r.stage_seconds["evaluate"] = since(t0);
+  return r;
+}
+
+}  // namespace sweepmap

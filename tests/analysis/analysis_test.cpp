@@ -1,0 +1,171 @@
+// Analysis of real recon priors: roofs well observed, facades poorly, the underside of the
+// bunker roof and of the bridge deck accessible-unobserved, normals towards free space.
+#include "analysis/recon_fixture.hpp"
+#include "test_util.hpp"
+
+#include <sweepmap/analysis/analysis.hpp>
+#include <sweepmap/core/error.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <utility>
+
+namespace sweepmap::analysis {
+namespace {
+
+struct Tally {
+  int n = 0, well = 0, poor = 0, unobserved = 0, along = 0;
+  int targets_along = 0;  ///< targets with a normal within 60°
+};
+
+/// Classified voxels inside the box, and how many have a normal within 30° of `dir`.
+Tally tally(const Analysis& a, const Aabb& box, const Vec3d& dir) {
+  Tally t;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (!box.contains(a.positions[i])) continue;
+    ++t.n;
+    t.well += a.kinds[i] == VoxelKind::WellObserved;
+    t.poor += a.kinds[i] == VoxelKind::PoorlyObserved;
+    t.unobserved += a.kinds[i] == VoxelKind::Unobserved;
+    t.along += a.normals[i].cast<double>().dot(dir) > std::cos(deg2rad(30.0));
+    if (a.is_target(i)) t.targets_along += a.normals[i].cast<double>().dot(dir) > 0.5;
+  }
+  return t;
+}
+
+/// Unobserved voxels in the box whose normal leads out from under the slab: towards the open
+/// side (the sign of (p − centre)·side) or downwards.
+std::pair<int, int> out_from_under(const Analysis& a, const Aabb& b, const Vec3d& centre,
+                                   const Vec3d& side) {
+  int n = 0, out = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (!b.contains(a.positions[i]) || a.kinds[i] != VoxelKind::Unobserved) continue;
+    const double s = (a.positions[i] - centre).dot(side);
+    if (std::abs(s) < 0.5) continue;
+    ++n;
+    const Vec3d nn = a.normals[i].cast<double>();
+    out += (nn.dot(side) * s > 0.0 || nn.z() < -0.5) ? 1 : 0;
+  }
+  return {n, out};
+}
+
+Aabb box(const Vec3d& lo, const Vec3d& hi) {
+  Aabb b;
+  b.extend(lo);
+  b.extend(hi);
+  return b;
+}
+
+class BlockAnalysis : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    prior_ = new test::Prior(test::recon_prior(test::block_scene(), 0.25, 2));
+  }
+  static void TearDownTestSuite() {
+    delete prior_;
+    prior_ = nullptr;
+  }
+  static test::Prior* prior_;
+};
+test::Prior* BlockAnalysis::prior_ = nullptr;
+
+TEST_F(BlockAnalysis, RoofWellFacadesPoorlyObserved) {
+  AnalysisParams p;
+  p.range_m = prior_->range_m;
+  const Analysis a = analyse(*prior_->tsdf, *prior_->esdf, p);
+  ASSERT_GT(a.surface, 1000u);
+  const Tally roof = tally(a, box({-8, -4, 7.5}, {8, 4, 8.5}), Vec3d::UnitZ());
+  const Tally east = tally(a, box({9.5, -4, 1.5}, {10.5, 4, 6.5}), Vec3d::UnitX());
+  const Tally south = tally(a, box({-8, -6.5, 1.5}, {8, -5.5, 6.5}), -Vec3d::UnitY());
+  ASSERT_GT(roof.n, 200);
+  EXPECT_GT(roof.well, 0.9 * roof.n) << roof.well << " of " << roof.n;
+  EXPECT_GT(roof.along, 0.9 * roof.n);
+  // Facades: seen from the side lanes at best (some parts within R at < 45°), most of each is
+  // a target; target normals face out of the building (those of unobserved voxels lean up:
+  // they lie on the boundary of the carved space, which slants away from a facade's foot).
+  const Tally west = tally(a, box({-10.5, -4, 1.5}, {-9.5, 4, 6.5}), -Vec3d::UnitX());
+  const Tally north = tally(a, box({-8, 5.5, 1.5}, {8, 6.5, 6.5}), Vec3d::UnitY());
+  int n = 0, targets = 0;
+  for (const Tally& f : {east, south, west, north}) {
+    ASSERT_GT(f.n, 50);
+    n += f.n;
+    targets += f.poor + f.unobserved;
+    EXPECT_GT(f.poor + f.unobserved, 0.4 * f.n) << f.poor << "+" << f.unobserved << " of " << f.n;
+    EXPECT_GT(f.targets_along, 0.55 * (f.poor + f.unobserved))
+        << "facade target normals: " << f.targets_along << " of " << f.poor + f.unobserved;
+  }
+  EXPECT_GT(targets, 0.7 * n) << targets << " of " << n;
+  EXPECT_EQ(a.targets(), a.poorly_observed + a.unobserved);
+  const Targets t = targets_of(a);
+  EXPECT_EQ(t.size(), a.targets());
+  // The thesis's mean-direction rule agrees on this scene.
+  p.rule = PoorRule::MeanDirection;
+  const Analysis m = analyse(*prior_->tsdf, *prior_->esdf, p);
+  const Tally mroof = tally(m, box({-8, -4, 7.5}, {8, 4, 8.5}), Vec3d::UnitZ());
+  const Tally meast = tally(m, box({9.5, -4, 1.5}, {10.5, 4, 6.5}), Vec3d::UnitX());
+  EXPECT_GT(mroof.well, 0.9 * mroof.n);
+  EXPECT_GT(meast.poor + meast.unobserved, 0.8 * meast.n);
+}
+
+TEST_F(BlockAnalysis, DeterministicAndWritesPly) {
+  const Analysis a = analyse(*prior_->tsdf, *prior_->esdf);
+  const Analysis b = analyse(*prior_->tsdf, *prior_->esdf);
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); i += 97) {
+    EXPECT_EQ(a.voxels[i], b.voxels[i]);
+    EXPECT_EQ(a.normals[i], b.normals[i]);
+  }
+  test::ScratchDir dir;
+  write_analysis_ply(dir.path() / "targets.ply", a);
+  std::ifstream in(dir.path() / "targets.ply", std::ios::binary);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "ply");
+  // A region of interest keeps only what lies inside it.
+  AnalysisParams p;
+  p.region = box({0, -30, -1}, {30, 30, 30});
+  const Analysis r = analyse(*prior_->tsdf, *prior_->esdf, p);
+  for (const auto& q : r.positions) EXPECT_GE(q.x(), 0.0);
+  EXPECT_LT(r.size(), a.size());
+}
+
+TEST(Analysis, BunkerRoofUndersideIsAccessibleUnobserved) {
+  const test::Prior prior = test::recon_prior(scene::make_bunker({}), 0.25, 1);
+  const Analysis a = analyse(*prior.tsdf, *prior.esdf);
+  // Main roof slab: 16 × 12 m centred at x = −4, underside z = 4 (block below is 12 × 8);
+  // the overhang strip along y = +5..+6 under it.
+  const Tally under = tally(a, box({-10, 4.1, 3.0}, {2, 6.0, 4.0}), -Vec3d::UnitZ());
+  // Raised block: underside z = 2.5 over x 10..16, y −3..3.
+  const Tally raised = tally(a, box({10.8, -2.2, 1.6}, {15.2, 2.2, 2.5}), -Vec3d::UnitZ());
+  EXPECT_GT(under.unobserved, 0.8 * under.n);
+  EXPECT_GT(under.unobserved, 50);
+  EXPECT_GT(raised.unobserved, 0.8 * raised.n);
+  EXPECT_GT(raised.unobserved, 30);
+  const auto [n, out] =
+      out_from_under(a, box({10.8, -2.2, 1.6}, {15.2, 2.2, 2.5}), {13, 0, 2}, Vec3d::UnitY());
+  EXPECT_GT(out, 0.65 * n) << out << " of " << n;
+}
+
+TEST(Analysis, BridgeDeckUndersideIsAccessibleUnobserved) {
+  const test::Prior prior = test::recon_prior(scene::make_bridge({}), 0.3, 1);
+  const Analysis a = analyse(*prior.tsdf, *prior.esdf);
+  const Tally under = tally(a, box({-15, -2.5, 7.0}, {15, 2.5, 8.0}), -Vec3d::UnitZ());
+  EXPECT_GT(under.unobserved, 0.9 * under.n);
+  EXPECT_GT(under.unobserved, 100);
+  const auto [n, out] =
+      out_from_under(a, box({-15, -2.5, 7.0}, {15, 2.5, 8.0}), {0, 0, 7.5}, Vec3d::UnitY());
+  EXPECT_GT(out, 0.8 * n) << out << " of " << n;
+}
+
+TEST(Analysis, RejectsBadParameters) {
+  const map::TsdfMap m;
+  const map::Esdf e(m);
+  AnalysisParams p;
+  p.theta_t_deg = 95.0;
+  EXPECT_THROW(analyse(m, e, p), InputError);
+}
+
+}  // namespace
+}  // namespace sweepmap::analysis

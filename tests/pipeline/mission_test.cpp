@@ -1,0 +1,138 @@
+// The whole mission on the bundled bunker: safe, better than the recon alone, reproducible,
+// and its files carry the fields of DESIGN §3. Also the config file's error handling.
+#include "test_util.hpp"
+
+#include <sweepmap/core/error.hpp>
+#include <sweepmap/pipeline/mission.hpp>
+#include <sweepmap/scene/load.hpp>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+namespace sweepmap {
+namespace {
+
+using test::ScratchDir;
+
+PipelineParams quick() {
+  PipelineParams p;
+  p.drones = 2;
+  p.voxel_m = 0.4;
+  p.fine_tsdf = false;
+  p.vrp_iterations = 300;
+  return p;
+}
+
+TEST(Mission, BunkerIsSafeAndBeatsTheRecon) {
+  const auto scene = scene::load_scene(test::data_dir() / "scenes" / "bunker.obj");
+  const MissionResult r = Mission(quick(), true).run(scene.mesh);
+  EXPECT_GT(r.recon.frames, 0u);
+  EXPECT_GT(r.targets.size(), 0u);
+  EXPECT_GT(r.sweeps.sweeps.size(), 0u);
+  EXPECT_EQ(r.scores.collisions, 0);
+  EXPECT_EQ(r.scores.safety_violations, 0);
+  for (const auto& d : r.drones) {
+    if (d.trajectory.samples.empty()) continue;
+    EXPECT_TRUE(d.trajectory.ok);
+    EXPECT_GE(d.audit.min_clearance_m, r.params.safety_radius_m - 1e-6);
+    EXPECT_LE(d.audit.max_speed_mps, 1.01 * r.params.v_max_mps);
+  }
+  // The sweeps add what the nadir recon could not see well (facades, the roof's underside).
+  EXPECT_GT(r.longest_drone_s, 0.0);
+  EXPECT_GT(r.scores.coverage, r.scores.coverage_recon + 0.03)
+      << r.scores.coverage << " vs recon " << r.scores.coverage_recon;
+  EXPECT_GT(r.scores.coverage_recon, 0.5);
+  EXPECT_NEAR(r.mission_time_s, r.recon.plan.recon_time_s + r.longest_drone_s, 1e-9);
+
+  // Files.
+  ScratchDir dir;
+  const sim::RayCaster world(scene.mesh);
+  write_outputs(r, scene.mesh, world, dir.path(), "bunker");
+  const auto plan = nlohmann::json::parse(test::read_file(dir / "plan.json"));
+  for (const char* k : {"version", "seed", "depot", "params", "drones", "recon_captures"}) {
+    EXPECT_TRUE(plan.contains(k)) << k;
+  }
+  for (const char* k : {"safety_radius_m", "v_max_mps", "a_max_mps2", "voxel_m", "gsd_m",
+                        "theta_t_deg"}) {
+    EXPECT_TRUE(plan["params"].contains(k)) << k;
+  }
+  for (const char* k : {"width_px", "height_px", "hfov_deg", "vfov_deg"}) {
+    EXPECT_TRUE(plan["params"]["camera"].contains(k)) << k;
+  }
+  ASSERT_EQ(plan["drones"].size(), 2u);
+  for (const auto& d : plan["drones"]) {
+    for (const char* k : {"id", "length_m", "time_s", "sweeps", "samples", "captures"}) {
+      EXPECT_TRUE(d.contains(k)) << k;
+    }
+    if (!d["samples"].empty()) {
+      const auto& s = d["samples"][0];
+      for (const char* k : {"t", "p", "v", "yaw_deg", "gimbal_pitch_deg", "gimbal_yaw_deg"}) {
+        EXPECT_TRUE(s.contains(k)) << k;
+      }
+    }
+  }
+  const auto report = nlohmann::json::parse(test::read_file(dir / "report.json"));
+  for (const char* k : {"coverage", "coverage_recon", "mission_time_s", "recon_time_s",
+                        "per_drone", "min_clearance_m", "collisions", "stage_seconds", "counts",
+                        "version", "seed"}) {
+    EXPECT_TRUE(report.contains(k)) << k;
+  }
+  for (const char* k :
+       {"map", "analysis", "clustering", "sweeps", "vrp", "trajectory", "evaluate"}) {
+    EXPECT_TRUE(report["stage_seconds"].contains(k)) << k;
+  }
+  for (const char* f : {"report.md", "top_view.png", "coverage_map.png", "speed.png",
+                        "clusters.ply", "sweeps.ply", "coverage.ply", "analysis.ply"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir / f)) << f;
+  }
+
+  // Same inputs and seed: the same plan.
+  const MissionResult again = Mission(quick(), true).run(scene.mesh);
+  ASSERT_EQ(again.drones.size(), r.drones.size());
+  for (std::size_t i = 0; i < r.drones.size(); ++i) {
+    EXPECT_EQ(again.drones[i].sweeps, r.drones[i].sweeps);
+    EXPECT_DOUBLE_EQ(again.drones[i].trajectory.duration_s, r.drones[i].trajectory.duration_s);
+  }
+  EXPECT_DOUBLE_EQ(again.scores.coverage, r.scores.coverage);
+}
+
+TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
+  const PipelineParams defaults;
+  const PipelineParams back = parse_params_json(dump_params_json(defaults), "dump");
+  EXPECT_EQ(dump_params_json(back), dump_params_json(defaults));
+  const auto p = parse_params_json(R"({"drones": 3, "camera": {"hfov_deg": 70}})", "t");
+  EXPECT_EQ(p.drones, 3);
+  EXPECT_DOUBLE_EQ(p.hfov_deg, 70.0);
+  auto expect_error = [](const std::string& text, const std::string& needle) {
+    try {
+      parse_params_json(text, "cfg.json");
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("cfg.json"), std::string::npos) << e.what();
+    }
+  };
+  expect_error(R"({"dronez": 3})", "dronez");
+  expect_error(R"({"camera": {"hfov": 70}})", "camera.hfov");
+  expect_error(R"({"drones": 0})", "drones");
+  expect_error(R"({"drones": 2.5})", "drones");
+  expect_error(R"({"gsd_m": "fine"})", "gsd_m");
+  expect_error(R"({"recon": {"prior_depth": "lidar"}})", "recon.prior_depth");
+  expect_error("{not json", "JSON");
+}
+
+TEST(Cli, PlanRejectsBadInput) {
+  ScratchDir dir;
+  test::write_file(dir / "bad.json", R"({"drones": -2})");
+  const auto r = test::run_cli("plan " + (test::data_dir() / "scenes" / "bunker.obj").string() +
+                               " --config " + (dir / "bad.json").string() + " --out " +
+                               (dir / "o").string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("drones"), std::string::npos) << r.output;
+  const auto dump = test::run_cli("config --dump");
+  EXPECT_EQ(dump.exit_code, 0);
+  EXPECT_NO_THROW(parse_params_json(dump.output, "dump"));
+}
+
+}  // namespace
+}  // namespace sweepmap
