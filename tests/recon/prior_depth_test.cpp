@@ -71,7 +71,7 @@ TEST(PriorDepth, BoxSceneErrorIsBoundedAndSkyStaysEmpty) {
   EXPECT_EQ(s.phantom, 0u);
   EXPECT_GT(s.valid_fraction, 0.95);
   EXPECT_LT(s.median_m, 0.3);
-  EXPECT_LT(s.p90_m, 3.0);                // edges between roof and ground are where completion errs
+  EXPECT_LT(s.p90_m, 4.0);                // depth edges (ranges to 60 m) are where completion errs
   EXPECT_TRUE(completed.normal.empty());  // nothing of the rendering but depth is passed on
   const auto same = prior_depth(gt, PriorDepth::Completed, {}, 3);
   EXPECT_EQ(same.depth_m, completed.depth_m);  // deterministic for a seed

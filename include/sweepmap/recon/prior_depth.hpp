@@ -23,7 +23,7 @@ struct SparseDepthParams {
   double quality = 0.01;          ///< Shi–Tomasi quality level (fraction of the best corner)
   double min_distance_px = 12.0;  ///< between corners
   double noise_per_m2 = 2e-4;     ///< σ = noise_per_m2 · range² (metres)
-  double discontinuity = 0.15;     ///< relative inverse-depth spread that marks an edge
+  double discontinuity = 0.15;    ///< relative inverse-depth spread that marks an edge
   std::uint64_t seed = 1;
 };
 
