@@ -197,12 +197,13 @@ DroneTrajectory plan_drone(const map::DistanceField& field, const DroneTask& tas
   DroneTrajectory traj;
   double t = 0.0;
   KinoState cur{task.depot_m, Vec3d::Zero()};
-  auto add_transit = [&](const KinoState& goal) {
+  auto add_transit = [&](const KinoState& goal, int next_sweep) {
     if ((goal.p - cur.p).norm() < 1e-6 && (goal.v - cur.v).norm() < 1e-6) return;
     TransitPlan tp = plan_transit(field, cur, goal, params);
     if (!tp.ok) {
       traj.ok = false;
       traj.warnings.push_back(tp.warning);
+      traj.failed_transits.push_back(next_sweep);
     }
     Piece pc;
     pc.t0_s = t;
@@ -232,7 +233,7 @@ DroneTrajectory plan_drone(const map::DistanceField& field, const DroneTask& tas
       speed = params.min_sweep_speed_mps;
     }
     const Vec3d vel = d / len * speed;
-    add_transit({sw.entry_m, vel});
+    add_transit({sw.entry_m, vel}, static_cast<int>(i));
     Piece pc;
     pc.sweep = static_cast<int>(i);
     pc.t0_s = t;
@@ -244,7 +245,8 @@ DroneTrajectory plan_drone(const map::DistanceField& field, const DroneTask& tas
     t = pc.t1_s;
     cur = {sw.exit_m, vel};
   }
-  add_transit({task.end_m.value_or(task.depot_m), Vec3d::Zero()});
+  add_transit({task.end_m.value_or(task.depot_m), Vec3d::Zero()},
+              static_cast<int>(task.sweeps.size()));
 
   traj.duration_s = t;
   const double step = 1.0 / params.sample_hz;

@@ -124,6 +124,9 @@ struct DroneTrajectory {
   double duration_s = 0.0;
   bool ok = true;                     ///< false when a transit could not be planned collision-free
   std::vector<std::string> warnings;  ///< what went wrong, one line each
+  /// For every transit that could not be planned safely: the index of the sweep it leads to
+  /// (DroneTask::sweeps.size() for the way back to the end point).
+  std::vector<int> failed_transits;
 };
 
 }  // namespace sweepmap::traj
