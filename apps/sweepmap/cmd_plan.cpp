@@ -37,10 +37,11 @@ int run_plan(const PlanArgs& a, const GlobalOptions& global) {
   const sim::RayCaster world(loaded.mesh);
   write_outputs(r, loaded.mesh, world, a.out, a.scene.path);
   if (!global.quiet) {
-    std::printf("coverage %.1f %% (recon alone %.1f %%), mission %.1f s (recon %.1f s), %d of %d "
-                "drones used\n",
-                100 * r.scores.coverage, 100 * r.scores.coverage_recon, r.mission_time_s,
-                r.recon.plan.recon_time_s, r.routing.drones_used, r.params.drones);
+    std::printf(
+        "coverage %.1f %% (recon alone %.1f %%), mission %.1f s (recon %.1f s), %d of %d "
+        "drones used\n",
+        100 * r.scores.coverage, 100 * r.scores.coverage_recon, r.mission_time_s,
+        r.recon.plan.recon_time_s, r.routing.drones_used, r.params.drones);
     std::printf("min clearance %.2f m (safety radius %.2f m), %d collisions; wrote %s/\n",
                 r.scores.min_clearance_m, r.params.safety_radius_m, r.scores.collisions,
                 a.out.c_str());
@@ -48,22 +49,21 @@ int run_plan(const PlanArgs& a, const GlobalOptions& global) {
   return 0;
 }
 
-const Registrar reg{{"plan", [](CLI::App& app, const GlobalOptions& global) {
-                       auto a = std::make_shared<PlanArgs>();
-                       auto* cmd = app.add_subcommand(
-                           "plan", "plan, fly (in simulation) and score the whole mission");
-                       add_scene_args(*cmd, a->scene);
-                       cmd->add_option("--drones", a->drones, "number of drones (default 4)");
-                       cmd->add_option("--voxel", a->voxel,
-                                       "prior voxel size, m (default: from the scene size)");
-                       cmd->add_option("--gsd", a->gsd, "ground-sample distance, m/px (0.05)");
-                       cmd->add_option("--config", a->config, "JSON config (sweepmap config --dump)");
-                       cmd->add_option("--out", a->out, "output directory")->capture_default_str();
-                       cmd->add_option("--seed", a->seed, "random seed (default 1)");
-                       cmd->add_flag("--no-fine", a->no_fine,
-                                     "skip the fine-TSDF reconstruction score (faster)");
-                       return std::function<int()>([a, &global] { return run_plan(*a, global); });
-                     }}};
+const Registrar reg{
+    {"plan", [](CLI::App& app, const GlobalOptions& global) {
+       auto a = std::make_shared<PlanArgs>();
+       auto* cmd =
+           app.add_subcommand("plan", "plan, fly (in simulation) and score the whole mission");
+       add_scene_args(*cmd, a->scene);
+       cmd->add_option("--drones", a->drones, "number of drones (default 4)");
+       cmd->add_option("--voxel", a->voxel, "prior voxel size, m (default: from the scene size)");
+       cmd->add_option("--gsd", a->gsd, "ground-sample distance, m/px (0.05)");
+       cmd->add_option("--config", a->config, "JSON config (sweepmap config --dump)");
+       cmd->add_option("--out", a->out, "output directory")->capture_default_str();
+       cmd->add_option("--seed", a->seed, "random seed (default 1)");
+       cmd->add_flag("--no-fine", a->no_fine, "skip the fine-TSDF reconstruction score (faster)");
+       return std::function<int()>([a, &global] { return run_plan(*a, global); });
+     }}};
 
 struct ConfigArgs {
   bool dump = false;

@@ -42,10 +42,9 @@ void LinePlot::save(const std::filesystem::path& path) const {
                 cv::LINE_AA);
   }
   cv::rectangle(img, px(x0, y1), px(x1, y0), ink, 1);
-  cv::putText(img, title, cv::Point(left, 22), cv::FONT_HERSHEY_SIMPLEX, 0.55, ink, 1,
-              cv::LINE_AA);
-  cv::putText(img, x_label, cv::Point(left + pw / 2 - 40, height_px - 12),
-              cv::FONT_HERSHEY_SIMPLEX, 0.45, ink, 1, cv::LINE_AA);
+  cv::putText(img, title, cv::Point(left, 22), cv::FONT_HERSHEY_SIMPLEX, 0.55, ink, 1, cv::LINE_AA);
+  cv::putText(img, x_label, cv::Point(left + pw / 2 - 40, height_px - 12), cv::FONT_HERSHEY_SIMPLEX,
+              0.45, ink, 1, cv::LINE_AA);
   cv::putText(img, y_label, cv::Point(4, top - 8), cv::FONT_HERSHEY_SIMPLEX, 0.45, ink, 1,
               cv::LINE_AA);
   int legend_y = top + 16;
@@ -57,8 +56,8 @@ void LinePlot::save(const std::filesystem::path& path) const {
     }
     if (pts.size() >= 2) cv::polylines(img, pts, false, c, 2, cv::LINE_AA);
     if (pts.size() == 1) cv::circle(img, pts[0], 4, c, cv::FILLED);
-    cv::line(img, cv::Point(left + pw - 150, legend_y - 4), cv::Point(left + pw - 125, legend_y - 4),
-             c, 2);
+    cv::line(img, cv::Point(left + pw - 150, legend_y - 4),
+             cv::Point(left + pw - 125, legend_y - 4), c, 2);
     cv::putText(img, s.name, cv::Point(left + pw - 120, legend_y), cv::FONT_HERSHEY_SIMPLEX, 0.4,
                 ink, 1, cv::LINE_AA);
     legend_y += 16;

@@ -34,8 +34,8 @@ sim::CameraIntrinsics camera_of(const PipelineParams& p) {
 
 /// Is the straight segment a → b at least `clearance` from every surface in the prior (unknown
 /// space counts as blocked)?
-bool segment_free(const map::DistanceField& field, const Vec3d& a, const Vec3d& b,
-                  double clearance, double step) {
+bool segment_free(const map::DistanceField& field, const Vec3d& a, const Vec3d& b, double clearance,
+                  double step) {
   const double len = (b - a).norm();
   const int n = std::max(1, static_cast<int>(std::ceil(len / step)));
   for (int i = 0; i <= n; ++i) {
@@ -108,6 +108,14 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   analysis::AnalysisParams ap;
   ap.theta_t_deg = p.theta_t_deg;
   ap.range_m = range_m;
+  // The area of interest, less a border: the mesh's cut-off edges (where the ground simply
+  // ends) are not surfaces anyone asked to see.
+  {
+    const double border = std::max(2.0, 4.0 * p.voxel_m);
+    ap.region.min =
+        Vec3d(area.min_xy.x() + border, area.min_xy.y() + border, area.ground_z_m - 1.0);
+    ap.region.max = Vec3d(area.max_xy.x() - border, area.max_xy.y() - border, area.top_z_m + 1.0);
+  }
   r.analysis = analysis::analyse(r.recon.map, *r.esdf, ap);
   r.targets = analysis::targets_of(r.analysis);
   r.stage_seconds["analysis"] = since(t0);
@@ -174,74 +182,93 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
     return (up + (b - a).head<2>().norm() + down) / p.v_max_mps;
   };
   const Vec3d depot = r.recon.plan.depot;
-  if (!vrp_sweeps.empty()) {
-    vrp::SweepRoutingOptions vo;
-    vo.solver.seed = p.seed;
-    vo.solver.max_iterations = p.vrp_iterations;
-    vo.solver.time_limit_s = p.vrp_time_limit_s;
-    r.routing = vrp::route_sweeps(vrp_sweeps, depot, p.drones, transit, vo);
-  } else {
-    r.routing.drones.assign(p.drones, {});
-    r.warnings.push_back("no sweeps: the prior shows no poorly observed surface");
-  }
-  r.stage_seconds["vrp"] = since(t0);
-
-  // ---- Trajectories on the ESDF.
-  t0 = Clock::now();
   std::vector<traj::DroneTask> tasks;
-  for (int d = 0; d < p.drones; ++d) {
-    traj::DroneTask task;
-    task.depot_m = depot;
-    if (d < static_cast<int>(r.routing.drones.size())) {
-      for (const auto& ds : r.routing.drones[d]) {
-        const auto& s = r.sweeps.sweeps[ds.sweep];
-        traj::Sweep ts = s.to_traj(sweep_speed[ds.sweep]);
-        if (ds.reversed) std::swap(ts.entry_m, ts.exit_m);
-        task.sweeps.push_back(ts);
-      }
-    }
-    tasks.push_back(std::move(task));
-  }
   std::vector<traj::DroneTrajectory> trajs(p.drones);
-  {
+  double vrp_seconds = 0.0, traj_seconds = 0.0;
+  // Route and plan; a sweep the trajectory stage cannot reach safely on the prior is taken out
+  // and the remaining sweeps routed again, so the drones stay balanced (up to three rounds).
+  std::vector<bool> flyable(r.sweeps.sweeps.size(), true);
+  for (int round = 0; round < 3; ++round) {
+    auto t_vrp = Clock::now();
+    std::vector<int> active;
+    std::vector<vrp::Sweep> input;
+    for (std::size_t i = 0; i < vrp_sweeps.size(); ++i) {
+      if (!flyable[i]) continue;
+      active.push_back(static_cast<int>(i));
+      input.push_back(vrp_sweeps[i]);
+    }
+    if (!input.empty()) {
+      vrp::SweepRoutingOptions vo;
+      vo.solver.seed = p.seed;
+      vo.solver.max_iterations = p.vrp_iterations;
+      vo.solver.time_limit_s = p.vrp_time_limit_s;
+      r.routing = vrp::route_sweeps(input, depot, p.drones, transit, vo);
+      for (auto& route : r.routing.drones) {
+        for (auto& ds : route) ds.sweep = active[ds.sweep];  // back to r.sweeps indices
+      }
+    } else {
+      r.routing = {};
+      r.routing.drones.assign(p.drones, {});
+    }
+    r.routing.drones.resize(p.drones);
+    vrp_seconds += since(t_vrp);
+
+    auto t_traj = Clock::now();
+    tasks.clear();
     std::vector<traj::DroneTask> busy;
     std::vector<int> index;
     for (int d = 0; d < p.drones; ++d) {
-      if (!tasks[d].sweeps.empty()) {
-        busy.push_back(tasks[d]);
+      traj::DroneTask task;
+      task.depot_m = depot;
+      for (const auto& ds : r.routing.drones[d]) {
+        traj::Sweep ts = r.sweeps.sweeps[ds.sweep].to_traj(sweep_speed[ds.sweep]);
+        if (ds.reversed) std::swap(ts.entry_m, ts.exit_m);
+        task.sweeps.push_back(ts);
+      }
+      if (!task.sweeps.empty()) {
+        busy.push_back(task);
         index.push_back(d);
       }
+      tasks.push_back(std::move(task));
     }
-    say(quiet_, "[trajectory] planning %.0f drones\n", static_cast<double>(busy.size()));
+    say(quiet_, "[trajectory] planning %.0f drones (round %.0f)\n",
+        static_cast<double>(busy.size()), round + 1.0);
     const auto planned = traj::plan_drones(field, busy, tp);
+    trajs.assign(p.drones, {});
     for (std::size_t i = 0; i < planned.size(); ++i) trajs[index[i]] = planned[i];
+    traj_seconds += since(t_traj);
+    bool dropped = false;
+    for (int d = 0; d < p.drones; ++d) {
+      for (int k : trajs[d].failed_transits) {
+        const int at = std::min(k, static_cast<int>(r.routing.drones[d].size()) - 1);
+        if (at < 0) continue;
+        flyable[r.routing.drones[d][at].sweep] = false;
+        dropped = true;
+      }
+    }
+    if (!dropped) break;
   }
+  if (vrp_sweeps.empty()) r.warnings.push_back("no sweeps: the prior shows no surface to sweep");
+  r.stage_seconds["vrp"] = vrp_seconds;
+  t0 = Clock::now();
   // A transit the planner could not make safe on the prior is never flown: drop the sweep it
   // leads to (or the last one, for the way home) and plan that drone again.
   for (int d = 0; d < p.drones; ++d) {
     const int rounds = static_cast<int>(tasks[d].sweeps.size());
     for (int round = 0; round < rounds && !trajs[d].ok && !tasks[d].sweeps.empty(); ++round) {
+      // The sweep the first failed transit leads to; for the way home, the last sweep.
       int culprit = -1;
-      const auto& samples = trajs[d].samples;
-      for (std::size_t i = 0; i < samples.size() && culprit < 0; ++i) {
-        if (samples[i].sweep >= 0) continue;
-        const auto q = field.query(samples[i].p);
-        if (q && q->distance_m >= p.safety_radius_m) continue;
-        for (std::size_t k = i; k < samples.size(); ++k) {
-          if (samples[k].sweep >= 0) {
-            culprit = samples[k].sweep;
-            break;
-          }
-        }
-        if (culprit < 0) culprit = static_cast<int>(tasks[d].sweeps.size()) - 1;
+      if (!trajs[d].failed_transits.empty()) {
+        culprit = std::min(trajs[d].failed_transits.front(),
+                           static_cast<int>(tasks[d].sweeps.size()) - 1);
       }
       if (culprit < 0) break;  // not ok for another reason (e.g. limits): keep and report
       r.warnings.push_back("drone " + std::to_string(d) + ": dropped a sweep whose transit " +
                            "could not be made safe on the prior");
       tasks[d].sweeps.erase(tasks[d].sweeps.begin() + culprit);
       r.routing.drones[d].erase(r.routing.drones[d].begin() + culprit);
-      trajs[d] = tasks[d].sweeps.empty() ? traj::DroneTrajectory{}
-                                         : traj::plan_drone(field, tasks[d], tp);
+      trajs[d] =
+          tasks[d].sweeps.empty() ? traj::DroneTrajectory{} : traj::plan_drone(field, tasks[d], tp);
     }
     if (!trajs[d].ok && !tasks[d].sweeps.empty()) {
       // Still not safe on the prior: this drone stays home rather than fly a risky plan.
@@ -252,7 +279,7 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
       trajs[d] = {};
     }
   }
-  r.stage_seconds["trajectory"] = since(t0);
+  r.stage_seconds["trajectory"] = traj_seconds + since(t0);
 
   // ---- Execution in the simulator and scoring.
   t0 = Clock::now();

@@ -21,8 +21,12 @@ namespace {
 using Json = nlohmann::json;
 namespace fs = std::filesystem;
 
-double r3(double v) { return std::round(v * 1000.0) / 1000.0; }
-Json vec(const Vec3d& v) { return Json::array({r3(v.x()), r3(v.y()), r3(v.z())}); }
+double r3(double v) {
+  return std::round(v * 1000.0) / 1000.0;
+}
+Json vec(const Vec3d& v) {
+  return Json::array({r3(v.x()), r3(v.y()), r3(v.z())});
+}
 
 Json capture_json(const sim::Capture& c, const Vec3d& origin) {
   return {{"t", r3(c.t_s)},
@@ -145,14 +149,16 @@ std::string report_md(const MissionResult& r, const std::string& scene_name) {
   md << buf;
   std::snprintf(buf, sizeof buf, "| recon time | %.1f s |\n", r.recon.plan.recon_time_s);
   md << buf;
-  std::snprintf(buf, sizeof buf, "| minimum clearance to the scene | %.2f m (safety radius %.2f m) |\n",
+  std::snprintf(buf, sizeof buf,
+                "| minimum clearance to the scene | %.2f m (safety radius %.2f m) |\n",
                 s.min_clearance_m, r.params.safety_radius_m);
   md << buf;
   md << "| samples closer than the safety radius | " << s.safety_violations << " |\n";
   md << "| collisions | " << s.collisions << " |\n";
   md << "| observable ground-truth samples | " << s.samples << " |\n\n";
 
-  md << "## Drones\n\n| drone | sweeps | length m | time s | photos | min clearance m | efficiency |\n"
+  md << "## Drones\n\n| drone | sweeps | length m | time s | photos | min clearance m | efficiency "
+        "|\n"
         "|---|---|---|---|---|---|---|\n";
   for (const auto& d : r.drones) {
     std::snprintf(buf, sizeof buf, "| %d | %zu | %.1f | %.1f | %zu | %.2f | %.3f |\n", d.id,
@@ -171,8 +177,7 @@ std::string report_md(const MissionResult& r, const std::string& scene_name) {
      << r.analysis.unobserved << ")\n";
   md << "- clusters " << r.clustering.clusters.size() << " (merged " << r.clustering.merged
      << ", dropped " << r.clustering.dropped << ")\n";
-  md << "- sweeps " << r.sweeps.sweeps.size() << " (unplaced " << r.sweeps.unplaced.size()
-     << ")\n";
+  md << "- sweeps " << r.sweeps.sweeps.size() << " (unplaced " << r.sweeps.unplaced.size() << ")\n";
   if (!r.warnings.empty()) {
     md << "\n## Warnings\n\n";
     for (const auto& w : r.warnings) md << "- " << w << "\n";
@@ -196,8 +201,8 @@ void write_sweeps_ply(const fs::path& path, const MissionResult& r, const Vec3d&
     for (const auto& s : sw) {
       const io::Rgb c = eval::palette(static_cast<std::size_t>(s.cluster));
       for (const Vec3d& p : {Vec3d(s.entry_m + origin), Vec3d(s.exit_m + origin)}) {
-        std::snprintf(buf, sizeof buf, "%.3f %.3f %.3f %d %d %d\n", p.x(), p.y(), p.z(), c[0],
-                      c[1], c[2]);
+        std::snprintf(buf, sizeof buf, "%.3f %.3f %.3f %d %d %d\n", p.x(), p.y(), p.z(), c[0], c[1],
+                      c[2]);
         out << buf;
       }
     }

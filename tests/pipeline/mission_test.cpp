@@ -52,8 +52,8 @@ TEST(Mission, BunkerIsSafeAndBeatsTheRecon) {
   for (const char* k : {"version", "seed", "depot", "params", "drones", "recon_captures"}) {
     EXPECT_TRUE(plan.contains(k)) << k;
   }
-  for (const char* k : {"safety_radius_m", "v_max_mps", "a_max_mps2", "voxel_m", "gsd_m",
-                        "theta_t_deg"}) {
+  for (const char* k :
+       {"safety_radius_m", "v_max_mps", "a_max_mps2", "voxel_m", "gsd_m", "theta_t_deg"}) {
     EXPECT_TRUE(plan["params"].contains(k)) << k;
   }
   for (const char* k : {"width_px", "height_px", "hfov_deg", "vfov_deg"}) {
@@ -72,9 +72,9 @@ TEST(Mission, BunkerIsSafeAndBeatsTheRecon) {
     }
   }
   const auto report = nlohmann::json::parse(test::read_file(dir / "report.json"));
-  for (const char* k : {"coverage", "coverage_recon", "mission_time_s", "recon_time_s",
-                        "per_drone", "min_clearance_m", "collisions", "stage_seconds", "counts",
-                        "version", "seed"}) {
+  for (const char* k :
+       {"coverage", "coverage_recon", "mission_time_s", "recon_time_s", "per_drone",
+        "min_clearance_m", "collisions", "stage_seconds", "counts", "version", "seed"}) {
     EXPECT_TRUE(report.contains(k)) << k;
   }
   for (const char* k :
@@ -124,9 +124,9 @@ TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
 TEST(Cli, PlanRejectsBadInput) {
   ScratchDir dir;
   test::write_file(dir / "bad.json", R"({"drones": -2})");
-  const auto r = test::run_cli("plan " + (test::data_dir() / "scenes" / "bunker.obj").string() +
-                               " --config " + (dir / "bad.json").string() + " --out " +
-                               (dir / "o").string());
+  const auto r =
+      test::run_cli("plan " + (test::data_dir() / "scenes" / "bunker.obj").string() + " --config " +
+                    (dir / "bad.json").string() + " --out " + (dir / "o").string());
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("drones"), std::string::npos) << r.output;
   const auto dump = test::run_cli("config --dump");

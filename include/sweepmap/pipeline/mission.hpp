@@ -45,16 +45,16 @@ struct DronePlan {
 
 /// The scores of DESIGN §4.
 struct MissionScores {
-  std::size_t samples = 0;         ///< observable ground-truth samples
-  double coverage = 0.0;           ///< recon + plan photos
-  double coverage_recon = 0.0;     ///< recon photos alone
-  double fine_coverage = 0.0;      ///< fine TSDF surface within fine_voxel_m of the samples
+  std::size_t samples = 0;      ///< observable ground-truth samples
+  double coverage = 0.0;        ///< recon + plan photos
+  double coverage_recon = 0.0;  ///< recon photos alone
+  double fine_coverage = 0.0;   ///< fine TSDF surface within fine_voxel_m of the samples
   double fine_rmse_m = 0.0;
-  double min_clearance_m = 0.0;    ///< over every drone's trajectory, to the ground truth
-  int safety_violations = 0;       ///< samples closer than the safety radius
-  int collisions = 0;              ///< steps through the mesh, or samples within 5 cm of it
+  double min_clearance_m = 0.0;  ///< over every drone's trajectory, to the ground truth
+  int safety_violations = 0;     ///< samples closer than the safety radius
+  int collisions = 0;            ///< steps through the mesh, or samples within 5 cm of it
   std::vector<std::pair<double, double>> coverage_over_time;  ///< (mission time s, coverage)
-  eval::CoverageResult detail;     ///< per sample
+  eval::CoverageResult detail;                                ///< per sample
   std::vector<eval::SurfaceSample> sample_points;
 };
 

@@ -23,18 +23,18 @@ struct PipelineParams {
   // Camera (the same on every drone)
   int width_px = 752, height_px = 480;
   double hfov_deg = 80.0, vfov_deg = 55.0;
-  double trigger_hz = 1.0;       ///< photos per second after the recon
-  double front_overlap = 0.8;    ///< sweep speed: consecutive photos overlap this much
+  double trigger_hz = 1.0;     ///< photos per second after the recon
+  double front_overlap = 0.8;  ///< sweep speed: consecutive photos overlap this much
   // Recon
   double recon_altitude_m = 0.0;  ///< absolute, file frame; 0: DESIGN §2 default
   double recon_side_overlap = 0.6, recon_front_overlap = 0.7;
   double recon_speed_mps = 5.0, recon_accel_mps2 = 2.0;
   std::string prior_depth = "completed";  ///< "completed" or "gt"
   // Simulation and scoring
-  double follower_lag_s = 0.0;   ///< first-order lag of the position controller
+  double follower_lag_s = 0.0;         ///< first-order lag of the position controller
   double sample_density_per_m2 = 0.0;  ///< scoring samples; 0: one per (voxel / 2)²
-  double fine_voxel_m = 0.1;     ///< fine TSDF of the captured views (thesis Table III)
-  bool fine_tsdf = true;         ///< build the fine reconstruction and score it
+  double fine_voxel_m = 0.1;           ///< fine TSDF of the captured views (thesis Table III)
+  bool fine_tsdf = true;               ///< build the fine reconstruction and score it
   // Global planner
   std::int64_t vrp_iterations = 3000;  ///< search rounds (deterministic for the seed)
   double vrp_time_limit_s = 30.0;      ///< safety cap on the search's wall time
