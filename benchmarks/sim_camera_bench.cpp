@@ -7,6 +7,7 @@
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <string>
 
@@ -14,8 +15,14 @@ namespace {
 
 using namespace sweepmap;
 
+/// The scene: the bundled city, or SWEEPMAP_BENCH_SCENE (e.g. a shared benchmark mesh).
+std::string scene_path() {
+  const char* env = std::getenv("SWEEPMAP_BENCH_SCENE");
+  return env ? env : std::string(SWEEPMAP_DATA_DIR) + "/scenes/city.obj";
+}
+
 struct Fixture {
-  scene::LoadedScene scene = scene::load_scene(std::string(SWEEPMAP_DATA_DIR) + "/scenes/city.obj");
+  scene::LoadedScene scene = scene::load_scene(scene_path());
   sim::RayCaster caster{scene.mesh};
   sim::CameraIntrinsics camera;
   std::vector<sim::CameraPose> poses;
@@ -25,7 +32,11 @@ struct Fixture {
     // A small recon-like pattern: nadir frames at 40 m, and oblique views of the facades.
     for (int i = 0; i < 8; ++i) {
       sim::CameraPose p;
-      p.position_m = Vec3d(-45.0 + 13.0 * i, (i % 2 ? 15.0 : -15.0), 40.0);
+      // Spread over the scene's middle at the recon altitude (5 m above its top).
+      const Aabb box = scene.mesh.bounds();
+      const Vec3d c = box.center(), e = box.size();
+      p.position_m = Vec3d(c.x() + e.x() * (i - 3.5) / 10.0, c.y() + (i % 2 ? 0.15 : -0.15) * e.y(),
+                           box.max.z() + 5.0);
       p.body_yaw_deg = 45.0 * i;
       p.gimbal_pitch_deg = i < 4 ? -90.0 : -35.0;
       poses.push_back(p);
@@ -118,7 +129,9 @@ int main(int argc, char** argv) {
   const double cam = get("BM_CameraRender"), plain = get("BM_PlainSingleRayLoop"),
                packets = get("BM_BatchedPackets");
   if (cam > 0 && plain > 0) {
-    std::printf("\ncamera %.1f Mrays/s, bare packets %.1f Mrays/s, plain single-ray %.1f Mrays/s\n",
+    std::printf("\nscene %s (%zu triangles)\n", scene_path().c_str(),
+                fixture().scene.mesh.num_triangles());
+    std::printf("camera %.1f Mrays/s, bare packets %.1f Mrays/s, plain single-ray %.1f Mrays/s\n",
                 cam * 1e-6, packets * 1e-6, plain * 1e-6);
     std::printf("ratio camera / plain single-ray loop: %.2fx (target >= 8x on 2 cores)\n",
                 cam / plain);
