@@ -25,11 +25,8 @@ double peak_rss_mb() {
 
 void run(const char* name, const scene::TriangleMesh& mesh, double voxel_m, int drones) {
   const auto stats = scene::compute_stats(mesh);
-  recon::Area area;
-  area.min_xy = stats.bounds_local.min.head<2>();
-  area.max_xy = stats.bounds_local.max.head<2>();
-  area.ground_z_m = stats.ground_height_m - mesh.origin_m.z();
-  area.top_z_m = stats.bounds_local.max.z();
+  const recon::Area area =
+      recon::area_from_bounds(stats.bounds_local, stats.ground_height_m - mesh.origin_m.z());
   recon::ReconRunParams p;
   p.tsdf.voxel_size_m = voxel_m;
   const sim::RayCaster world(mesh);

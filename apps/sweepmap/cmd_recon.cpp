@@ -46,11 +46,8 @@ int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
   const auto stats = scene::compute_stats(mesh);
 
   // What an operator knows: the area (the scene's bounding box), the ground and the top.
-  recon::Area area;
-  area.min_xy = stats.bounds_local.min.head<2>();
-  area.max_xy = stats.bounds_local.max.head<2>();
-  area.ground_z_m = stats.ground_height_m - mesh.origin_m.z();
-  area.top_z_m = stats.bounds_local.max.z();
+  const recon::Area area =
+      recon::area_from_bounds(stats.bounds_local, stats.ground_height_m - mesh.origin_m.z());
 
   recon::ReconRunParams p;
   p.grid.gsd_m = args.gsd;

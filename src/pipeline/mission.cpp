@@ -71,11 +71,8 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   const sim::RayCaster world(world_mesh);
 
   // ---- Recon and prior map (what an operator knows: the area, the ground, the top).
-  recon::Area area;
-  area.min_xy = stats.bounds_local.min.head<2>();
-  area.max_xy = stats.bounds_local.max.head<2>();
-  area.ground_z_m = stats.ground_height_m - world_mesh.origin_m.z();
-  area.top_z_m = stats.bounds_local.max.z();
+  const recon::Area area =
+      recon::area_from_bounds(stats.bounds_local, stats.ground_height_m - world_mesh.origin_m.z());
   recon::ReconRunParams rp;
   rp.grid.gsd_m = p.gsd_m;
   rp.grid.camera = camera;

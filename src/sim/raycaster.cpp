@@ -216,6 +216,29 @@ void RayCaster::intersect16(const bool valid[16], const float ox[16], const floa
   }
 }
 
+namespace {
+/// Fills packet lanes from rays[base ..]: lanes past the end are invalid copies of rays[base].
+void fill_ray16(RTCRay16& r, int valid_mask[16], std::span<const Ray> rays, std::size_t base) {
+  for (int i = 0; i < 16; ++i) {
+    const std::size_t k = base + i;
+    const bool v = k < rays.size();
+    valid_mask[i] = v ? -1 : 0;
+    const Ray& ray = v ? rays[k] : rays[base];
+    r.org_x[i] = ray.origin.x();
+    r.org_y[i] = ray.origin.y();
+    r.org_z[i] = ray.origin.z();
+    r.dir_x[i] = ray.direction.x();
+    r.dir_y[i] = ray.direction.y();
+    r.dir_z[i] = ray.direction.z();
+    r.tnear[i] = ray.tmin;
+    r.tfar[i] = ray.tmax;
+    r.mask[i] = 0xFFFFFFFFu;
+    r.time[i] = 0.f;
+    r.flags[i] = 0;
+  }
+}
+}  // namespace
+
 void RayCaster::intersect(std::span<const Ray> rays, std::span<Hit> hits, bool coherent) const {
   if (hits.size() < rays.size()) throw InternalError("RayCaster::intersect: hits span too small");
   const std::size_t packets = (rays.size() + 15) / 16;
@@ -224,22 +247,8 @@ void RayCaster::intersect(std::span<const Ray> rays, std::span<Hit> hits, bool c
       alignas(64) int valid_mask[16];
       alignas(64) RTCRayHit16 rh;
       const std::size_t base = pk * 16;
+      fill_ray16(rh.ray, valid_mask, rays, base);
       for (int i = 0; i < 16; ++i) {
-        const std::size_t r = base + i;
-        const bool v = r < rays.size();
-        valid_mask[i] = v ? -1 : 0;
-        const Ray& ray = v ? rays[r] : rays[base];
-        rh.ray.org_x[i] = ray.origin.x();
-        rh.ray.org_y[i] = ray.origin.y();
-        rh.ray.org_z[i] = ray.origin.z();
-        rh.ray.dir_x[i] = ray.direction.x();
-        rh.ray.dir_y[i] = ray.direction.y();
-        rh.ray.dir_z[i] = ray.direction.z();
-        rh.ray.tnear[i] = ray.tmin;
-        rh.ray.tfar[i] = ray.tmax;
-        rh.ray.mask[i] = 0xFFFFFFFFu;
-        rh.ray.time[i] = 0.f;
-        rh.ray.flags[i] = 0;
         rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
         rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
       }
@@ -269,23 +278,7 @@ void RayCaster::occluded(std::span<const Ray> rays, std::span<std::uint8_t> bloc
       alignas(64) int valid_mask[16];
       alignas(64) RTCRay16 ray16;
       const std::size_t base = pk * 16;
-      for (int i = 0; i < 16; ++i) {
-        const std::size_t r = base + i;
-        const bool v = r < rays.size();
-        valid_mask[i] = v ? -1 : 0;
-        const Ray& ray = v ? rays[r] : rays[base];
-        ray16.org_x[i] = ray.origin.x();
-        ray16.org_y[i] = ray.origin.y();
-        ray16.org_z[i] = ray.origin.z();
-        ray16.dir_x[i] = ray.direction.x();
-        ray16.dir_y[i] = ray.direction.y();
-        ray16.dir_z[i] = ray.direction.z();
-        ray16.tnear[i] = ray.tmin;
-        ray16.tfar[i] = ray.tmax;
-        ray16.mask[i] = 0xFFFFFFFFu;
-        ray16.time[i] = 0.f;
-        ray16.flags[i] = 0;
-      }
+      fill_ray16(ray16, valid_mask, rays, base);
       RTCIntersectContext ctx;
       rtcInitIntersectContext(&ctx);
       rtcOccluded16(valid_mask, impl_->scene, &ctx, &ray16);

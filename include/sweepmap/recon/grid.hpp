@@ -36,6 +36,17 @@ struct Area {
   Vec2d depot_xy = Vec2d::Constant(std::numeric_limits<double>::quiet_NaN());
 };
 
+/// The operator's default area: the x/y box of `bounds` (the scene's bounding box, map frame),
+/// its ground height and its top.
+inline Area area_from_bounds(const Aabb& bounds, double ground_z_m) {
+  Area a;
+  a.min_xy = bounds.min.head<2>();
+  a.max_xy = bounds.max.head<2>();
+  a.ground_z_m = ground_z_m;
+  a.top_z_m = bounds.max.z();
+  return a;
+}
+
 /// One lane of the grid: a straight nadir pass from `start` to `end` at the recon altitude.
 struct Lane {
   Vec3d start = Vec3d::Zero(), end = Vec3d::Zero();
