@@ -148,16 +148,39 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   tp.trigger.front_overlap = p.front_overlap;
   tp.trigger.along_track_fov_deg = p.hfov_deg;
   const map::DistanceField& field = *r.esdf;
-  // A sweep whose ends the drone cannot reach safely on the prior (inside the safety radius, or
-  // in unknown space) is not flown.
+  // A sweep is flown at speed through both entrances, so the drone needs room to run in and to
+  // brake beyond each end: an end without that room (known free space at the safety radius,
+  // one braking distance long) is pulled inwards; a sweep left shorter than a metre is not
+  // flown, nor one whose ends are not safely reachable at all.
   {
     std::vector<sweep::Sweep> kept;
-    for (const auto& s : r.sweeps.sweeps) {
-      const auto a = field.query(s.entry_m), b = field.query(s.exit_m);
-      if (a && b && a->distance_m >= p.safety_radius_m && b->distance_m >= p.safety_radius_m) {
+    const double pull_step = std::max(0.25, p.voxel_m);
+    for (auto s : r.sweeps.sweeps) {
+      const double speed = std::max(traj::sweep_speed_mps(s.standoff_m, tp.trigger, p.v_max_mps),
+                                    tp.min_sweep_speed_mps);
+      const double run = speed * speed / (2.0 * p.a_max_mps2) + 1.0;
+      // The search keeps its own margin beyond the safety radius away from the end points.
+      const double margin = p.safety_radius_m + tp.astar.clearance_margin_m;
+      auto room = [&](const Vec3d& end, const Vec3d& outward) {
+        const auto q = field.query(end);
+        return q && q->distance_m >= p.safety_radius_m &&
+               segment_free(field, end + outward * 0.5 * run, end + outward * run, margin,
+                            p.voxel_m) &&
+               segment_free(field, end, end + outward * run, p.safety_radius_m, p.voxel_m);
+      };
+      bool ok = s.length_m() > 1e-6;
+      while (ok) {
+        const Vec3d dir = (s.exit_m - s.entry_m).normalized();
+        const bool entry_ok = room(s.entry_m, -dir), exit_ok = room(s.exit_m, dir);
+        if (entry_ok && exit_ok) break;
+        if (!entry_ok) s.entry_m += dir * pull_step;
+        if (!exit_ok) s.exit_m -= dir * pull_step;
+        ok = s.length_m() >= 1.0 && (s.exit_m - s.entry_m).dot(dir) > 0.0;
+      }
+      if (ok) {
         kept.push_back(s);
       } else {
-        r.sweeps.unplaced.push_back({s.cluster, s.pass, "an entrance is not safely reachable"});
+        r.sweeps.unplaced.push_back({s.cluster, s.pass, "no safe run-in and run-out room"});
       }
     }
     r.sweeps.sweeps = std::move(kept);
@@ -236,6 +259,12 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
     traj_seconds += since(t_traj);
     bool dropped = false;
     for (int d = 0; d < p.drones; ++d) {
+      if (!trajs[d].failed_transits.empty()) {
+        for (const auto& w : trajs[d].warnings) {
+          r.warnings.push_back("round " + std::to_string(round + 1) + ", drone " +
+                               std::to_string(d) + ": " + w + " (its sweep is taken out)");
+        }
+      }
       for (int k : trajs[d].failed_transits) {
         const int at = std::min(k, static_cast<int>(r.routing.drones[d].size()) - 1);
         if (at < 0) continue;

@@ -118,6 +118,11 @@ Json report_json(const MissionResult& r) {
                  {"sweeps", r.sweeps.sweeps.size()},
                  {"sweeps_unplaced", r.sweeps.unplaced.size()},
                  {"recon_photos", r.recon.frames}};
+  Json reasons = Json::object();
+  for (const auto& u : r.sweeps.unplaced) {
+    reasons[u.reason] = reasons.value(u.reason, 0) + 1;
+  }
+  j["sweeps_unplaced_by_reason"] = std::move(reasons);
   Json curve = Json::array();
   for (const auto& [t, c] : s.coverage_over_time) curve.push_back({{"t_s", t}, {"coverage", c}});
   j["coverage_over_time"] = std::move(curve);
