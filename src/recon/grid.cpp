@@ -147,8 +147,13 @@ ReconPlan plan_recon(const Area& area, int drones, const ReconParams& p) {
     path.s[i] = path.s[i - 1] + (path.points[i] - path.points[i - 1]).norm();
   }
   const double total = path.length();
+  sim::LegLimits lim{p.speed_mps, p.accel_mps2, p.yaw_rate_dps, p.sample_hz};
+  const double turn_radius =
+      std::min(p.max_turn_radius_m, n > 1 ? 0.5 * plan.lane_spacing_m : p.max_turn_radius_m);
   auto piece_time = [&](double s0, double s1) {
-    return flight_time_s(piece_waypoints(path, plan.depot, s0, s1), p);
+    const auto wps = piece_waypoints(path, plan.depot, s0, s1);
+    return turn_radius > 0.0 ? sim::smooth_path_time_s(wps, lim, turn_radius)
+                             : flight_time_s(wps, p);
   };
 
   // Min-max split into contiguous pieces: bisection on the makespan T; for a given T each drone
@@ -180,15 +185,31 @@ ReconPlan plan_recon(const Area& area, int drones, const ReconParams& p) {
   }
   if (!split(hi, cuts)) split(piece_time(0.0, total), cuts);
   cuts.back() = total;
+  // Rounded turns make a piece's time jump where a cut crosses a corner, so the greedy split can
+  // leave one drone short: move each inner cut to even out its two neighbours.
+  for (int pass = 0; pass < 8 && cuts.size() > 2; ++pass) {
+    for (std::size_t c = 1; c + 1 < cuts.size(); ++c) {
+      double lo_s = cuts[c - 1], hi_s = cuts[c + 1];
+      for (int it = 0; it < 40; ++it) {
+        const double mid = 0.5 * (lo_s + hi_s);
+        (piece_time(cuts[c - 1], mid) < piece_time(mid, cuts[c + 1]) ? lo_s : hi_s) = mid;
+      }
+      const double cand = 0.5 * (lo_s + hi_s);
+      const double before =
+          std::max(piece_time(cuts[c - 1], cuts[c]), piece_time(cuts[c], cuts[c + 1]));
+      const double after = std::max(piece_time(cuts[c - 1], cand), piece_time(cand, cuts[c + 1]));
+      if (after <= before + 1e-9) cuts[c] = cand;
+    }
+  }
 
-  sim::LegLimits lim{p.speed_mps, p.accel_mps2, p.yaw_rate_dps, p.sample_hz};
   for (int d = 0; d < drones; ++d) {
     DroneRecon dr;
     dr.id = d;
     if (d + 1 < static_cast<int>(cuts.size())) {
       dr.waypoints = piece_waypoints(path, plan.depot, cuts[d], cuts[d + 1]);
       for (const auto& wp : dr.waypoints) dr.lanes += wp.capture ? 1 : 0;
-      dr.flight = sim::fly_straight_legs(dr.waypoints, lim);
+      dr.flight = turn_radius > 0.0 ? sim::fly_smooth_path(dr.waypoints, lim, turn_radius)
+                                    : sim::fly_straight_legs(dr.waypoints, lim);
       dr.captures = sim::trigger_by_distance(dr.flight, plan.trigger_spacing_m);
       dr.length_m = dr.flight.length_m();
       dr.time_s = dr.flight.duration_s();

@@ -198,3 +198,235 @@ Flight fly_straight_legs(const std::vector<Waypoint>& wps, const LegLimits& lim)
 }
 
 }  // namespace sweepmap::sim
+
+namespace sweepmap::sim {
+namespace {
+
+/// A densely sampled path with curvature, leg flags and the speed profile along it.
+struct Profile {
+  std::vector<Vec3d> p, tangent;
+  std::vector<double> s, kappa, v, t;
+  std::vector<std::uint8_t> capture, stop;
+  std::vector<double> pitch;
+  double duration() const { return t.empty() ? 0.0 : t.back(); }
+};
+
+Profile build_profile(const std::vector<Waypoint>& w, const LegLimits& lim, double radius) {
+  Profile pr;
+  if (w.size() < 2) return pr;
+  const double ds = 0.2;
+  // Drop repeated waypoints.
+  std::vector<Waypoint> pts;
+  for (const auto& x : w) {
+    if (pts.empty() || (x.p_m - pts.back().p_m).norm() > 1e-6) pts.push_back(x);
+  }
+  if (pts.size() < 2) return pr;
+  const std::size_t n = pts.size();
+  // Tangent length cut off each corner, and whether the corner is a full stop.
+  std::vector<double> cut(n, 0.0), r_used(n, 0.0);
+  std::vector<bool> reversal(n, false);
+  for (std::size_t i = 1; i + 1 < n; ++i) {
+    const Vec3d a = pts[i].p_m - pts[i - 1].p_m, b = pts[i + 1].p_m - pts[i].p_m;
+    const double theta = std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0));
+    if (theta < 1e-3) continue;
+    if (theta > deg2rad(170.0)) {
+      reversal[i] = true;
+      continue;
+    }
+    const double t = std::min(radius * std::tan(0.5 * theta), 0.5 * std::min(a.norm(), b.norm()));
+    cut[i] = t;
+    r_used[i] = t / std::tan(0.5 * theta);
+  }
+  auto push = [&](const Vec3d& p, const Vec3d& tan, double kappa, bool capture, double pitch,
+                  bool stop) {
+    if (!pr.p.empty()) {
+      const double step = (p - pr.p.back()).norm();
+      if (step < 1e-9 && !stop) return;
+      pr.s.push_back(pr.s.back() + step);
+    } else {
+      pr.s.push_back(0.0);
+    }
+    pr.p.push_back(p);
+    pr.tangent.push_back(tan);
+    pr.kappa.push_back(kappa);
+    pr.capture.push_back(capture ? 1 : 0);
+    pr.pitch.push_back(pitch);
+    pr.stop.push_back(stop ? 1 : 0);
+  };
+  for (std::size_t i = 0; i + 1 < n; ++i) {
+    const Vec3d a = pts[i].p_m, b = pts[i + 1].p_m;
+    const Vec3d d = (b - a).normalized();
+    const double len = (b - a).norm();
+    const bool cap = pts[i + 1].capture;
+    const double pitch = pts[i + 1].gimbal_pitch_deg;
+    // Straight part of leg i, between the corner cuts.
+    const double s0 = cut[i], s1 = len - cut[i + 1];
+    const int steps = std::max(1, static_cast<int>(std::ceil((s1 - s0) / ds)));
+    for (int k = 0; k <= steps; ++k) {
+      const bool stop =
+          (k == 0 && (i == 0 || reversal[i])) || (k == steps && (i + 2 == n || reversal[i + 1]));
+      push(a + d * (s0 + (s1 - s0) * k / steps), d, 0.0, cap, pitch, stop);
+    }
+    // The arc around corner i + 1.
+    if (i + 2 < n && cut[i + 1] > 0.0) {
+      const Vec3d c = pts[i + 1].p_m;
+      const Vec3d d2 = (pts[i + 2].p_m - c).normalized();
+      const Vec3d p0 = c - d * cut[i + 1], p1 = c + d2 * cut[i + 1];
+      const double r = r_used[i + 1];
+      // The centre lies a radius from p0, across d towards the new direction.
+      const Vec3d centre = p0 + (d2 - d2.dot(d) * d).normalized() * r;
+      const Vec3d u0 = (p0 - centre).normalized(), u1 = (p1 - centre).normalized();
+      const double phi = std::acos(std::clamp(u0.dot(u1), -1.0, 1.0));
+      const int arc_steps = std::max(2, static_cast<int>(std::ceil(r * phi / ds)));
+      const Vec3d axis = u0.cross(u1).normalized();
+      for (int k = 1; k < arc_steps; ++k) {
+        const double ang = phi * k / arc_steps;
+        const Vec3d u = u0 * std::cos(ang) + axis.cross(u0) * std::sin(ang);
+        const Vec3d tan = axis.cross(u).normalized();
+        // The first half of the arc belongs to leg i, the second to leg i + 1.
+        const bool half = k * 2 < arc_steps;
+        push(centre + u * r, tan, 1.0 / r, half ? cap : pts[i + 2].capture,
+             half ? pitch : pts[i + 2].gimbal_pitch_deg, false);
+      }
+    }
+  }
+  // Speed: caps from curvature and stops, then forward and backward passes within the
+  // friction circle |a_t|² + (v² κ)² ≤ a_max².
+  const std::size_t m = pr.p.size();
+  const double vmax = lim.v_max_mps, amax = lim.a_max_mps2;
+  std::vector<double> cap(m);
+  for (std::size_t i = 0; i < m; ++i) {
+    cap[i] = pr.stop[i]
+                 ? 0.0
+                 : (pr.kappa[i] > 0.0 ? std::min(vmax, std::sqrt(amax / pr.kappa[i])) : vmax);
+  }
+  // An arc point's neighbours on the straight share its curvature limit (the turn starts there).
+  pr.v = cap;
+  auto tangential = [&](std::size_t i, double v) {
+    const double an = v * v * pr.kappa[i];
+    return std::sqrt(std::max(0.0, amax * amax - an * an));
+  };
+  for (std::size_t i = 1; i < m; ++i) {
+    const double step = pr.s[i] - pr.s[i - 1];
+    pr.v[i] = std::min(pr.v[i], std::sqrt(pr.v[i - 1] * pr.v[i - 1] +
+                                          2.0 * tangential(i - 1, pr.v[i - 1]) * step));
+  }
+  for (std::size_t i = m - 1; i-- > 0;) {
+    const double step = pr.s[i + 1] - pr.s[i];
+    pr.v[i] = std::min(pr.v[i], std::sqrt(pr.v[i + 1] * pr.v[i + 1] +
+                                          2.0 * tangential(i + 1, pr.v[i + 1]) * step));
+  }
+  pr.t.assign(m, 0.0);
+  for (std::size_t i = 1; i < m; ++i) {
+    const double step = pr.s[i] - pr.s[i - 1];
+    const double vavg = 0.5 * (pr.v[i] + pr.v[i - 1]);
+    double dt = vavg > 1e-9 ? step / vavg : 0.0;
+    if (pr.stop[i] && pr.stop[i - 1] && step < 1e-9) dt = 0.0;
+    pr.t[i] = pr.t[i - 1] + dt;
+  }
+  return pr;
+}
+
+}  // namespace
+
+double smooth_path_time_s(const std::vector<Waypoint>& waypoints, const LegLimits& limits,
+                          double corner_radius_m) {
+  const Profile pr = build_profile(waypoints, limits, corner_radius_m);
+  // Turns in place at reversals.
+  double turns = 0.0;
+  for (std::size_t i = 1; i < pr.p.size(); ++i) {
+    if (pr.stop[i] && i + 1 < pr.p.size()) {
+      const Vec3d a = pr.tangent[i - 1], b = pr.tangent[i + 1];
+      turns += rad2deg(std::acos(std::clamp(a.dot(b), -1.0, 1.0))) / limits.yaw_rate_dps;
+    }
+  }
+  return pr.duration() + turns;
+}
+
+Flight fly_smooth_path(const std::vector<Waypoint>& waypoints, const LegLimits& lim,
+                       double corner_radius_m) {
+  if (!(lim.v_max_mps > 0 && lim.a_max_mps2 > 0 && lim.yaw_rate_dps > 0 && lim.sample_hz > 0)) {
+    throw InputError("flight limits (speed, acceleration, yaw rate, sample rate) must be positive");
+  }
+  const Profile pr = build_profile(waypoints, lim, corner_radius_m);
+  Flight f;
+  if (pr.p.empty()) {
+    if (!waypoints.empty()) {
+      FlightSample s;
+      s.p = waypoints.front().p_m;
+      f.samples.push_back(s);
+    }
+    return f;
+  }
+  const double dt = 1.0 / lim.sample_hz;
+  auto heading = [](const Vec3d& t) { return rad2deg(std::atan2(t.y(), t.x())); };
+  double extra = 0.0;  // time spent turning in place so far
+  double yaw = heading(pr.tangent.front());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < pr.p.size(); ++i) {
+    // A stop with a change of heading: turn in place first.
+    const double want = pr.tangent[i].head<2>().norm() > 1e-6 ? heading(pr.tangent[i]) : yaw;
+    const double turn = wrap_deg(want - yaw);
+    if (pr.stop[i] && std::abs(turn) > 1e-6) {
+      const double turn_s = std::abs(turn) / lim.yaw_rate_dps;
+      const int steps = static_cast<int>(std::ceil(turn_s / dt));
+      for (int j = 1; j <= steps; ++j) {
+        FlightSample s;
+        s.t_s = pr.t[i] + extra + turn_s * j / steps;
+        s.p = pr.p[i];
+        s.yaw_deg = yaw + turn * j / steps;
+        s.gimbal_pitch_deg = pr.pitch[i];
+        f.samples.push_back(s);
+      }
+      extra += turn_s;
+      yaw = want;
+    }
+    if (i + 1 >= pr.p.size()) break;
+    // Samples at the fixed rate inside (t_i, t_{i+1}].
+    const double t0 = pr.t[i] + extra, t1 = pr.t[i + 1] + extra;
+    if (f.samples.empty()) {
+      FlightSample s;
+      s.p = pr.p[0];
+      s.yaw_deg = yaw;
+      s.gimbal_pitch_deg = pr.pitch[0];
+      s.capture = pr.capture[0];
+      f.samples.push_back(s);
+    }
+    while (static_cast<double>(k + 1) * dt <= t1 + 1e-12) {
+      const double t = static_cast<double>(++k) * dt;
+      if (t <= t0) continue;
+      // Constant acceleration along the piece: s(τ) from v_i, v_{i+1}.
+      const double span = t1 - t0, step = pr.s[i + 1] - pr.s[i];
+      const double tau = t - t0, v0 = pr.v[i], v1 = pr.v[i + 1];
+      const double acc = span > 0 ? (v1 - v0) / span : 0.0;
+      const double sl = std::clamp(v0 * tau + 0.5 * acc * tau * tau, 0.0, step);
+      const double w = step > 0 ? sl / step : 1.0;
+      FlightSample s;
+      s.t_s = t;
+      s.p = pr.p[i] + w * (pr.p[i + 1] - pr.p[i]);
+      const Vec3d tan = (pr.tangent[i] * (1.0 - w) + pr.tangent[i + 1] * w).normalized();
+      const double v = v0 + acc * tau;
+      const double kappa = std::max(pr.kappa[i], pr.kappa[i + 1]);
+      s.v = tan * v;
+      // Tangential plus centripetal (towards the turn's inside: the change of tangent).
+      Vec3d normal = pr.tangent[i + 1] - pr.tangent[i];
+      normal = normal.norm() > 1e-12 ? Vec3d(normal.normalized()) : Vec3d::Zero();
+      s.a = tan * acc + normal * (v * v * kappa);
+      if (tan.head<2>().norm() > 1e-6) yaw = heading(tan);
+      s.yaw_deg = yaw;
+      s.gimbal_pitch_deg = pr.pitch[i + 1];
+      s.capture = pr.capture[i] && pr.capture[i + 1];
+      f.samples.push_back(s);
+    }
+  }
+  // End exactly at the last point, at rest.
+  FlightSample last;
+  last.t_s = pr.t.back() + extra;
+  last.p = pr.p.back();
+  last.yaw_deg = yaw;
+  last.gimbal_pitch_deg = pr.pitch.back();
+  if (f.samples.back().t_s < last.t_s - 1e-9) f.samples.push_back(last);
+  return f;
+}
+
+}  // namespace sweepmap::sim

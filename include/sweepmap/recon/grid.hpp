@@ -22,6 +22,9 @@ struct ReconParams {
   double accel_mps2 = 2.0;
   double yaw_rate_dps = 90.0;
   double sample_hz = 20.0;
+  /// Rounded corners flown without stopping (radius: half the lane spacing, at most this);
+  /// 0: stop-and-go, turning in place at every corner.
+  double max_turn_radius_m = 0.0;
   sim::CameraIntrinsics camera;
 };
 

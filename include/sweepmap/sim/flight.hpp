@@ -74,6 +74,18 @@ struct LegLimits {
 /// in place at the corners. The time of such a leg has a closed form: see leg_time_s.
 Flight fly_straight_legs(const std::vector<Waypoint>& waypoints, const LegLimits& limits);
 
+/// Smooth flight through the waypoints: every corner is rounded by a circular arc of radius at
+/// most `corner_radius_m` (smaller where the legs are short), and the speed follows the fastest
+/// profile with |v| ≤ v_max and |a| ≤ a_max — tangential and centripetal together — starting
+/// and ending at rest. Reversals (turns above 170°) stop and turn in place. Heading along the
+/// path; photos allowed on the parts of capture legs.
+Flight fly_smooth_path(const std::vector<Waypoint>& waypoints, const LegLimits& limits,
+                       double corner_radius_m);
+
+/// Duration of fly_smooth_path without sampling the flight (for planning the split).
+double smooth_path_time_s(const std::vector<Waypoint>& waypoints, const LegLimits& limits,
+                          double corner_radius_m);
+
 /// Rest-to-rest time of a straight leg of `length_m` under the limits.
 double leg_time_s(double length_m, double v_max_mps, double a_max_mps2);
 
