@@ -36,11 +36,7 @@ Prior fly(const scene::TriangleMesh& mesh, double voxel_m, int drones) {
   const sim::RayCaster world(mesh);
   Aabb box;
   for (const auto& v : mesh.vertices) box.extend(v.cast<double>());
-  recon::Area area;
-  area.min_xy = box.min.head<2>();
-  area.max_xy = box.max.head<2>();
-  area.ground_z_m = box.min.z();
-  area.top_z_m = box.max.z();
+  const recon::Area area = recon::area_from_bounds(box, box.min.z());
   recon::ReconRunParams p;
   p.tsdf.voxel_size_m = voxel_m;
   recon::ReconRun run = recon::run_recon(world, area, drones, p);

@@ -7,6 +7,7 @@
 #include <sweepmap/scene/procedural.hpp>
 #include <sweepmap/sim/raycaster.hpp>
 
+#include <cmath>
 #include <memory>
 
 namespace sweepmap::test {
@@ -22,11 +23,7 @@ inline Prior recon_prior(const scene::TriangleMesh& mesh, double voxel_m, int dr
   const sim::RayCaster world(mesh);
   Aabb box;
   for (const auto& v : mesh.vertices) box.extend(v.cast<double>());
-  recon::Area area;
-  area.min_xy = box.min.head<2>();
-  area.max_xy = box.max.head<2>();
-  area.ground_z_m = 0.0;
-  area.top_z_m = box.max.z();
+  const recon::Area area = recon::area_from_bounds(box, 0.0);
   recon::ReconRunParams p;
   p.tsdf.voxel_size_m = voxel_m;
   recon::ReconRun run = recon::run_recon(world, area, drones, p);
@@ -43,6 +40,17 @@ inline scene::TriangleMesh block_scene() {
   scene::add_ground(m, {-30, -30, 0}, {30, 30, 0});
   scene::add_box(m, {-10, -6, 0}, {10, 6, 8});
   return m;
+}
+
+/// Facade of block_scene() a voxel belongs to (0 +x, 1 −x, 2 +y, 3 −y), −1 for the rest.
+inline int facade_of(const Vec3d& q) {
+  if (q.z() < 0.8 || q.z() > 7.4) return -1;
+  const bool in_x = std::abs(q.x()) < 9.5, in_y = std::abs(q.y()) < 5.5;
+  if (in_y && std::abs(q.x() - 10.0) < 2.5) return 0;
+  if (in_y && std::abs(q.x() + 10.0) < 2.5) return 1;
+  if (in_x && std::abs(q.y() - 6.0) < 2.5) return 2;
+  if (in_x && std::abs(q.y() + 6.0) < 2.5) return 3;
+  return -1;
 }
 
 }  // namespace sweepmap::test

@@ -150,16 +150,7 @@ TEST(Sweeps, RejectsBadParameters) {
   EXPECT_THROW(make_sweeps(w.c, w.p, w.n, 0.2, field, p), InputError);
 }
 
-/// Facade of the block scene (0 +x, 1 −x, 2 +y, 3 −y), −1 for the rest.
-int facade_of(const Vec3d& q) {
-  if (q.z() < 0.8 || q.z() > 7.4) return -1;
-  const bool in_x = std::abs(q.x()) < 9.5, in_y = std::abs(q.y()) < 5.5;
-  if (in_y && std::abs(q.x() - 10.0) < 2.5) return 0;
-  if (in_y && std::abs(q.x() + 10.0) < 2.5) return 1;
-  if (in_x && std::abs(q.y() - 6.0) < 2.5) return 2;
-  if (in_x && std::abs(q.y() + 6.0) < 2.5) return 3;
-  return -1;
-}
+using test::facade_of;
 
 TEST(Sweeps, RealPriorSweepsAlongFacadesOutsideTheSafetyRadius) {
   const test::Prior prior = test::recon_prior(test::block_scene(), 0.25, 2);
