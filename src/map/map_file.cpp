@@ -36,6 +36,7 @@ void put_params(std::string& out, const TsdfParams& p) {
   detail::put(out, p.best_view_range_m);
   detail::put(out, p.best_view_band_voxels);
   detail::put(out, p.no_hit_range_m);
+  detail::put(out, p.no_hit_floor_z_m);
 }
 
 struct Header {
@@ -84,6 +85,7 @@ Header read_header(std::string_view data, const std::filesystem::path& path) {
   p.best_view_range_m = r.get<double>("best-view range");
   p.best_view_band_voxels = r.get<double>("best-view band");
   p.no_hit_range_m = r.get<double>("no-hit range");
+  p.no_hit_floor_z_m = r.get<double>("no-hit floor");
   for (int k = 0; k < 3; ++k) h.origin[k] = r.get<double>("origin");
   h.blocks = r.get<std::uint64_t>("block count");
   h.header_bytes = 8 + r.position();
@@ -97,7 +99,8 @@ Header read_header(std::string_view data, const std::filesystem::path& path) {
   const bool sane = std::isfinite(p.voxel_size_m) && p.voxel_size_m > 0.0 &&
                     std::isfinite(p.truncation_voxels) && p.truncation_voxels >= 1.0 &&
                     p.max_weight > 0.0 && p.max_range_m > 0.0 && p.best_view_range_m >= 0.0 &&
-                    p.best_view_range_m <= 655.0 && p.no_hit_range_m >= 0.0 && h.origin.allFinite();
+                    p.best_view_range_m <= 655.0 && p.no_hit_range_m >= 0.0 &&
+                    !std::isnan(p.no_hit_floor_z_m) && h.origin.allFinite();
   if (!sane) throw InputError(what + " is corrupt: impossible header values");
   return h;
 }

@@ -90,6 +90,9 @@ void check_params(const TsdfParams& p) {
   if (!(p.max_range_m > 0.0)) throw InputError("map: max range must be positive");
   if (!(p.max_weight > 0.0)) throw InputError("map: max weight must be positive");
   if (!(p.no_hit_range_m >= 0.0)) throw InputError("map: no-hit range must be 0 or more");
+  if (std::isnan(p.no_hit_floor_z_m)) {
+    throw InputError("map: the no-hit floor height is not a number (use -inf to disable it)");
+  }
   if (p.best_view_range_m < 0.0 || p.best_view_range_m > 655.0) {
     throw InputError("map: best-view range R must be within [0, 655] m");
   }
@@ -209,6 +212,16 @@ IntegrationStats TsdfMap::integrate(const sim::DepthFrame& frame) {
   const double fx = frame.intrinsics.fx(), fy = frame.intrinsics.fy();
   const double cx = frame.intrinsics.cx(), cy = frame.intrinsics.cy();
   const double no_hit_range = p.carve_free_space ? std::min(p.no_hit_range_m, max_range) : 0.0;
+  const bool floor_on = std::isfinite(p.no_hit_floor_z_m) && cam.z() > p.no_hit_floor_z_m;
+  const double no_hit_range_any = floor_on && p.carve_free_space ? max_range : no_hit_range;
+  // How far a ray with no hit carves: down to the floor when it reaches it, else the range.
+  auto no_hit_reach = [&](const Vec3d& dir) {
+    if (!p.carve_free_space) return 0.0;
+    if (floor_on && dir.z() < -1e-9) {
+      return std::max(no_hit_range, std::min(max_range, (cam.z() - p.no_hit_floor_z_m) / -dir.z()));
+    }
+    return no_hit_range;
+  };
   const double block_size = layer_.block_size();
   IntegrationStats stats;
 
@@ -235,7 +248,19 @@ IntegrationStats TsdfMap::integrate(const sim::DepthFrame& frame) {
         }
       }
       reach = std::min(max_range, z_max * corner_len + tau);
-      if (misses || z_max * corner_len > max_range) reach = std::max(reach, no_hit_range);
+      if (misses || z_max * corner_len > max_range) {
+        reach = std::max(reach, no_hit_range);
+        // The farthest no-hit ray down to the floor leaves through a corner of the image (the
+        // range to a plane is linear-fractional over the image).
+        if (floor_on && p.carve_free_space) {
+          for (const double u : {0.0, static_cast<double>(w)}) {
+            for (const double vv : {0.0, static_cast<double>(h)}) {
+              const Vec3d d = rot * Vec3d((u - cx) * inv_fx, (vv - cy) * inv_fy, 1.0).normalized();
+              reach = std::max(reach, no_hit_reach(d));
+            }
+          }
+        }
+      }
     }
     const int stride = p.carve_stride_px > 0
                            ? p.carve_stride_px
@@ -278,7 +303,7 @@ IntegrationStats TsdfMap::integrate(const sim::DepthFrame& frame) {
           const bool band_px = ((u | vv) & 1) == 0 || u == w - 1 || vv == h - 1;
           if (!carve_px && !band_px) continue;
           const bool hit = std::isfinite(z) && z > 0.0;
-          if (!hit && !(carve_px && no_hit_range > 0.0)) continue;
+          if (!hit && !(carve_px && no_hit_range_any > 0.0)) continue;
           const Vec3d ray_c((u + 0.5 - cx) * inv_fx, ry, 1.0);
           const double len = ray_c.norm();
           const Vec3d dir = rot * (ray_c / len);
@@ -305,8 +330,9 @@ IntegrationStats TsdfMap::integrate(const sim::DepthFrame& frame) {
             } else {
               detail::walk_cells(cam + dir * start, cam + dir * end, block_size, add);
             }
-          } else if (carve_px && no_hit_range > 0.0) {
-            detail::walk_cells(cam, cam + dir * no_hit_range, block_size, add);
+          } else if (carve_px && no_hit_range_any > 0.0) {
+            const double end = no_hit_reach(dir);
+            if (end > 0.0) detail::walk_cells(cam, cam + dir * end, block_size, add);
           }
         }
       }
@@ -389,7 +415,11 @@ IntegrationStats TsdfMap::integrate(const sim::DepthFrame& frame) {
                     if (sdf < tau && near_discontinuity(uf, vf, zm)) continue;
                     measured = true;
                   } else {
-                    if (rv > no_hit_range) continue;
+                    // Down to the stated floor, or within the plain no-hit range.
+                    const bool above_floor = floor_on && p.carve_free_space &&
+                                             x0.z() + lz * v >= p.no_hit_floor_z_m &&
+                                             (rot * c).z() < 0.0;
+                    if (!above_floor && rv > no_hit_range) continue;
                     sdf = tau;
                   }
                   const double sdf_c = std::min(sdf, tau);

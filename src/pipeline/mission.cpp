@@ -23,15 +23,6 @@ void say(bool quiet, const char* fmt, double a = 0, double b = 0, double c = 0) 
   std::fprintf(stderr, fmt, a, b, c);
 }
 
-sim::CameraIntrinsics camera_of(const PipelineParams& p) {
-  sim::CameraIntrinsics k;
-  k.width_px = p.width_px;
-  k.height_px = p.height_px;
-  k.hfov_deg = p.hfov_deg;
-  k.vfov_deg = p.vfov_deg;
-  return k;
-}
-
 /// Is the straight segment a → b at least `clearance` from every surface in the prior (unknown
 /// space counts as blocked)?
 bool segment_free(const map::DistanceField& field, const Vec3d& a, const Vec3d& b, double clearance,
@@ -309,11 +300,6 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
 
   // ---- Execution in the simulator and scoring.
   t0 = Clock::now();
-  eval::ValidationParams vp;
-  vp.safety_radius_m = p.safety_radius_m;
-  vp.v_max_mps = p.v_max_mps;
-  vp.a_max_mps2 = p.a_max_mps2;
-  r.scores.min_clearance_m = std::numeric_limits<double>::infinity();
   for (int d = 0; d < p.drones; ++d) {
     DronePlan dp;
     dp.id = d;
@@ -324,90 +310,20 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
     for (const auto& w : dp.trajectory.warnings) {
       r.warnings.push_back("drone " + std::to_string(d) + ": " + w);
     }
-    if (!dp.trajectory.samples.empty()) {
-      sim::Flight reference;
-      for (const auto& s : dp.trajectory.samples) {
-        sim::FlightSample f;
-        f.t_s = s.t_s;
-        f.p = s.p;
-        f.v = s.v;
-        f.a = s.a;
-        f.yaw_deg = s.yaw_deg;
-        f.gimbal_pitch_deg = s.gimbal_pitch_deg;
-        f.gimbal_yaw_deg = s.gimbal_yaw_deg;
-        f.capture = true;  // the camera shoots at its fixed rate the whole flight
-        reference.samples.push_back(f);
-      }
-      dp.flight = sim::follow(reference, p.follower_lag_s);
-      dp.captures = sim::trigger_by_time(dp.flight, 1.0 / p.trigger_hz);
-      dp.audit = eval::validate(dp.trajectory, world, vp);
-      r.scores.min_clearance_m = std::min(r.scores.min_clearance_m, dp.audit.min_clearance_m);
-      r.scores.safety_violations += dp.audit.clearance_violations;
-      r.longest_drone_s = std::max(r.longest_drone_s, dp.trajectory.duration_s);
-    }
+    execute(dp, world, p);
+    r.longest_drone_s = std::max(r.longest_drone_s, dp.trajectory.duration_s);
     r.drones.push_back(std::move(dp));
   }
-  // Collisions: steps through the mesh, or samples within 5 cm of it.
-  for (const auto& dp : r.drones) {
-    r.scores.collisions += dp.audit.crossings;
-    for (const auto& s : dp.trajectory.samples) {
-      if (world.closest_point(s.p.cast<float>(), 0.05f).distance_m <= 0.05f) ++r.scores.collisions;
-    }
-  }
-  if (!std::isfinite(r.scores.min_clearance_m)) r.scores.min_clearance_m = 0.0;
   r.mission_time_s = r.recon.plan.recon_time_s + r.longest_drone_s;
 
-  // Coverage (DESIGN §4).
-  const double density =
-      p.sample_density_per_m2 > 0.0 ? p.sample_density_per_m2 : 4.0 / (p.voxel_m * p.voxel_m);
-  r.scores.sample_points =
-      eval::observable_samples(world, eval::sample_surface(world_mesh, {density, p.seed}));
-  r.scores.samples = r.scores.sample_points.size();
-  eval::CoverageParams cp;
-  cp.theta_t_deg = p.theta_t_deg;
-  cp.range_m = range_m;
-  cp.camera = camera;
   std::vector<eval::TimedCaptures> recon_photos, all_photos;
   for (const auto& d : r.recon.plan.drones) {
     recon_photos.push_back({&d.captures, 0.0});
     all_photos.push_back({&d.captures, 0.0});
   }
   for (const auto& d : r.drones) all_photos.push_back({&d.captures, r.recon.plan.recon_time_s});
-  r.scores.detail = eval::score_coverage(world, r.scores.sample_points, all_photos, cp);
-  r.scores.coverage = r.scores.detail.fraction();
-  r.scores.coverage_recon =
-      eval::score_coverage(world, r.scores.sample_points, recon_photos, cp).fraction();
-  for (int i = 0; i <= 40; ++i) {
-    const double t = r.mission_time_s * i / 40.0;
-    r.scores.coverage_over_time.emplace_back(t, r.scores.detail.fraction_at(t));
-  }
-
-  // The thesis's Table III: a fine TSDF of the captured views, scored against the truth.
-  if (p.fine_tsdf) {
-    map::TsdfParams fp;
-    fp.voxel_size_m = p.fine_voxel_m;
-    fp.max_range_m = range_m;
-    fp.best_view_range_m = 0.0;
-    fp.no_hit_range_m = 0.0;
-    map::TsdfMap fine(fp);
-    std::size_t frames = 0;
-    for (const auto& tc : all_photos) frames += tc.captures->size();
-    Progress progress("fine reconstruction", frames, quiet_);
-    sim::RenderOptions ro;
-    ro.max_range_m = static_cast<float>(range_m);
-    sim::DepthFrame frame;
-    for (const auto& tc : all_photos) {
-      for (const auto& c : *tc.captures) {
-        sim::render(world, camera, c.pose, frame, ro);
-        fine.integrate(frame);
-        progress.advance();
-      }
-    }
-    progress.finish();
-    const auto q = eval::prior_quality(fine, world, r.scores.sample_points, p.fine_voxel_m);
-    r.scores.fine_coverage = q.surface_recall;
-    r.scores.fine_rmse_m = q.rmse_m;
-  }
+  r.scores = score_photos(world_mesh, world, p, recon_photos, all_photos, r.mission_time_s, quiet_);
+  add_audits(r.scores, r.drones);
   r.stage_seconds["evaluate"] = since(t0);
   return r;
 }

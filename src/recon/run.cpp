@@ -66,6 +66,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
                    const ReconRunParams& params, Progress* progress) {
   ReconRun run{plan_recon(area, drones, params.grid), map::TsdfMap(params.tsdf), 0, 0, 0, 0};
   run.map.params().best_view_range_m = run.plan.range_m;
+  if (params.carve_no_hit_to_ground) run.map.params().no_hit_floor_z_m = area.ground_z_m;
   if (params.follower_lag_s > 0.0) {
     // A lagging controller: photos are taken where the drone really is.
     const double spacing = run.plan.trigger_spacing_m;

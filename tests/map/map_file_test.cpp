@@ -130,7 +130,7 @@ TEST(MapFile, StatsAndDescription) {
   EXPECT_EQ(j["voxel_size_m"].get<double>(), 0.2);
   EXPECT_EQ(j["surface_voxels"].get<std::size_t>(), s.surface_voxels);
   EXPECT_EQ(j["free_voxels"].get<std::size_t>(), s.free_voxels);
-  EXPECT_EQ(j["version"].get<int>(), 1);
+  EXPECT_EQ(j["version"].get<std::uint32_t>(), kMapFileVersion);
   // Bounds are in the scene file's frame.
   EXPECT_GT(j["bounds_min_m"][0].get<double>(), 1000.0);
 }

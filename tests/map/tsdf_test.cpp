@@ -158,6 +158,34 @@ TEST(Tsdf, UnknownSpaceStaysUnknownAndFreeSpaceIsCarved) {
   }
 }
 
+TEST(Tsdf, NoHitRaysCarveDownToTheStatedFloor) {
+  // A small tower seen from 20 m above: most pixels see nothing. With a floor at z = 0 those
+  // rays carve free space down to it; without one only the short no-hit range is free.
+  scene::TriangleMesh tower;
+  scene::add_box(tower, Vec3d(-1, -1, 0), Vec3d(1, 1, 6));
+  const auto pose = look_from({0, 0, 20}, {0, 0, 0});
+  for (const bool floor : {false, true}) {
+    TsdfParams p = params(0.25);
+    if (floor) p.no_hit_floor_z_m = 0.0;
+    TsdfMap map(p);
+    integrate_views(map, tower, {pose});
+    // Beside the tower at 1 m height: free only with the floor.
+    const TsdfVoxel* beside = map.observed_voxel_at(Vec3d(6.0, 0.5, 1.0));
+    if (floor) {
+      ASSERT_NE(beside, nullptr);
+      EXPECT_GT(beside->distance_m, 0.25);
+    } else {
+      EXPECT_EQ(beside, nullptr);
+    }
+    // Below the floor: never carved.
+    EXPECT_EQ(map.observed_voxel_at(Vec3d(6.0, 0.5, -1.0)), nullptr);
+    // The roof is a surface either way.
+    const TsdfVoxel* roof = map.observed_voxel_at(Vec3d(0.0, 0.0, 6.0));
+    ASSERT_NE(roof, nullptr);
+    EXPECT_LT(std::abs(roof->distance_m), 0.25);
+  }
+}
+
 TEST(Tsdf, SphereZeroCrossingWithinHalfAVoxel) {
   const double v = 0.1, r = 2.0;
   const Vec3d c(3.0, -1.0, 4.0);

@@ -19,7 +19,7 @@
 
 namespace sweepmap::map {
 
-inline constexpr std::uint32_t kMapFileVersion = 1;
+inline constexpr std::uint32_t kMapFileVersion = 2;
 
 /// A small summary of a TSDF map (DESIGN §2 definitions: surface |d| < v_s, free d > v_s).
 struct MapStats {

@@ -76,6 +76,11 @@ struct TsdfParams {
   /// Pixels with no hit within max_range_m (sky) carve free space up to this range; 0: they
   /// carve nothing. Kept short by default: a long one costs a frustum of voxels per frame.
   double no_hit_range_m = 10.0;
+  /// When finite: the height (map frame) of a ground the operator states. Pixels with no hit
+  /// then carve free space down to that plane (at most max_range_m) instead of no_hit_range_m:
+  /// a camera that saw nothing along a ray knows the ray is empty down to the stated ground.
+  /// Rays that never reach the plane (above the horizon) keep no_hit_range_m.
+  double no_hit_floor_z_m = -std::numeric_limits<double>::infinity();
   /// Free space is traced for block allocation along the rays of every n-th pixel in x and y
   /// and along the image border (the band around the surface uses every other pixel);
   /// projective updates still reach every voxel of those blocks. 0 (default): automatic, rays

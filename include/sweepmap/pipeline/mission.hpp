@@ -18,6 +18,7 @@
 #include <sweepmap/eval/prior_quality.hpp>
 #include <sweepmap/eval/trajectory_audit.hpp>
 #include <sweepmap/map/esdf.hpp>
+#include <sweepmap/pipeline/execution.hpp>
 #include <sweepmap/pipeline/params.hpp>
 #include <sweepmap/recon/run.hpp>
 #include <sweepmap/scene/mesh.hpp>
@@ -32,31 +33,6 @@
 #include <vector>
 
 namespace sweepmap {
-
-/// What one drone does after the recon.
-struct DronePlan {
-  int id = 0;
-  std::vector<int> sweeps;             ///< sweep ids in flying order
-  traj::DroneTrajectory trajectory;    ///< planned on the prior map
-  sim::Flight flight;                  ///< as flown by the follower
-  std::vector<sim::Capture> captures;  ///< photos at the trigger rate
-  eval::Validation audit;              ///< clearance and limits against the ground truth
-};
-
-/// The scores of DESIGN §4.
-struct MissionScores {
-  std::size_t samples = 0;      ///< observable ground-truth samples
-  double coverage = 0.0;        ///< recon + plan photos
-  double coverage_recon = 0.0;  ///< recon photos alone
-  double fine_coverage = 0.0;   ///< fine TSDF surface within fine_voxel_m of the samples
-  double fine_rmse_m = 0.0;
-  double min_clearance_m = 0.0;  ///< over every drone's trajectory, to the ground truth
-  int safety_violations = 0;     ///< samples closer than the safety radius
-  int collisions = 0;            ///< steps through the mesh, or samples within 5 cm of it
-  std::vector<std::pair<double, double>> coverage_over_time;  ///< (mission time s, coverage)
-  eval::CoverageResult detail;                                ///< per sample
-  std::vector<eval::SurfaceSample> sample_points;
-};
 
 struct MissionResult {
   PipelineParams params;  ///< as resolved (voxel size, safety radius filled in)

@@ -24,6 +24,9 @@ struct ReconRunParams {
   /// The operator states the area's highest point (Area::top_z_m): the unobserved space of the
   /// area between 1 m above it and 3 m above the recon altitude is free by that statement.
   bool free_above_top = true;
+  /// Photo pixels that saw nothing carve free space down to the stated ground (Area::ground_z_m)
+  /// instead of only the TSDF's short no-hit range.
+  bool carve_no_hit_to_ground = true;
   std::uint64_t seed = 1;
 };
 

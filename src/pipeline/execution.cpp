@@ -1,0 +1,142 @@
+// Execution in the simulator and scoring, shared by every planner.
+#include <sweepmap/core/progress.hpp>
+#include <sweepmap/eval/prior_quality.hpp>
+#include <sweepmap/map/tsdf.hpp>
+#include <sweepmap/pipeline/execution.hpp>
+#include <sweepmap/sim/camera.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace sweepmap {
+
+sim::CameraIntrinsics camera_of(const PipelineParams& p) {
+  sim::CameraIntrinsics k;
+  k.width_px = p.width_px;
+  k.height_px = p.height_px;
+  k.hfov_deg = p.hfov_deg;
+  k.vfov_deg = p.vfov_deg;
+  return k;
+}
+
+traj::DroneTrajectory trajectory_of(const sim::Flight& flight) {
+  traj::DroneTrajectory t;
+  for (const auto& f : flight.samples) {
+    traj::TrajSample s;
+    s.t_s = f.t_s;
+    s.p = f.p;
+    s.v = f.v;
+    s.a = f.a;
+    s.yaw_deg = f.yaw_deg;
+    s.gimbal_pitch_deg = f.gimbal_pitch_deg;
+    s.gimbal_yaw_deg = f.gimbal_yaw_deg;
+    t.samples.push_back(s);
+  }
+  for (std::size_t k = 1; k < t.samples.size(); ++k)
+    t.length_m += (t.samples[k].p - t.samples[k - 1].p).norm();
+  t.duration_s = t.samples.empty() ? 0.0 : t.samples.back().t_s - t.samples.front().t_s;
+  return t;
+}
+
+void execute(DronePlan& dp, const sim::RayCaster& world, const PipelineParams& p) {
+  dp.flight = {};
+  dp.captures.clear();
+  dp.audit = {};
+  dp.collisions = 0;
+  if (dp.trajectory.samples.empty()) return;
+  sim::Flight reference;
+  for (const auto& s : dp.trajectory.samples) {
+    sim::FlightSample f;
+    f.t_s = s.t_s;
+    f.p = s.p;
+    f.v = s.v;
+    f.a = s.a;
+    f.yaw_deg = s.yaw_deg;
+    f.gimbal_pitch_deg = s.gimbal_pitch_deg;
+    f.gimbal_yaw_deg = s.gimbal_yaw_deg;
+    f.capture = true;  // the camera shoots at its fixed rate the whole flight
+    reference.samples.push_back(f);
+  }
+  dp.flight = sim::follow(reference, p.follower_lag_s);
+  dp.captures = sim::trigger_by_time(dp.flight, 1.0 / p.trigger_hz);
+  eval::ValidationParams vp;
+  vp.safety_radius_m = p.safety_radius_m;
+  vp.v_max_mps = p.v_max_mps;
+  vp.a_max_mps2 = p.a_max_mps2;
+  dp.audit = eval::validate(dp.trajectory, world, vp);
+  // Collisions: steps through the mesh, or samples within 5 cm of it.
+  dp.collisions = dp.audit.crossings;
+  for (const auto& s : dp.trajectory.samples) {
+    if (world.closest_point(s.p.cast<float>(), 0.05f).distance_m <= 0.05f) ++dp.collisions;
+  }
+}
+
+void add_audits(MissionScores& scores, const std::vector<DronePlan>& drones) {
+  double min_clearance = std::numeric_limits<double>::infinity();
+  for (const auto& dp : drones) {
+    if (dp.trajectory.samples.empty()) continue;
+    min_clearance = std::min(min_clearance, dp.audit.min_clearance_m);
+    scores.safety_violations += dp.audit.clearance_violations;
+    scores.collisions += dp.collisions;
+  }
+  scores.min_clearance_m = std::isfinite(min_clearance) ? min_clearance : 0.0;
+}
+
+MissionScores score_photos(const scene::TriangleMesh& mesh, const sim::RayCaster& world,
+                           const PipelineParams& p,
+                           const std::vector<eval::TimedCaptures>& recon_photos,
+                           const std::vector<eval::TimedCaptures>& all_photos, double end_s,
+                           bool quiet) {
+  MissionScores s;
+  const sim::CameraIntrinsics camera = camera_of(p);
+  const double range_m = p.gsd_m * camera.fx();
+  const double density =
+      p.sample_density_per_m2 > 0.0 ? p.sample_density_per_m2 : 4.0 / (p.voxel_m * p.voxel_m);
+  s.sample_points = eval::observable_samples(world, eval::sample_surface(mesh, {density, p.seed}));
+  s.samples = s.sample_points.size();
+  eval::CoverageParams cp;
+  cp.theta_t_deg = p.theta_t_deg;
+  cp.range_m = range_m;
+  cp.camera = camera;
+  s.detail = eval::score_coverage(world, s.sample_points, all_photos, cp);
+  s.coverage = s.detail.fraction();
+  s.coverage_recon =
+      recon_photos.empty()
+          ? 0.0
+          : eval::score_coverage(world, s.sample_points, recon_photos, cp).fraction();
+  for (int i = 0; i <= 40; ++i) {
+    const double t = end_s * i / 40.0;
+    s.coverage_over_time.emplace_back(t, s.detail.fraction_at(t));
+  }
+
+  // The thesis's Table III: a fine TSDF of the captured views, scored against the truth.
+  if (p.fine_tsdf) {
+    map::TsdfParams fp;
+    fp.voxel_size_m = p.fine_voxel_m;
+    fp.max_range_m = range_m;
+    fp.best_view_range_m = 0.0;
+    fp.no_hit_range_m = 0.0;
+    map::TsdfMap fine(fp);
+    std::size_t frames = 0;
+    for (const auto& tc : all_photos) frames += tc.captures->size();
+    Progress progress("fine reconstruction", frames, quiet);
+    sim::RenderOptions ro;
+    ro.max_range_m = static_cast<float>(range_m);
+    sim::DepthFrame frame;
+    for (const auto& tc : all_photos) {
+      for (const auto& c : *tc.captures) {
+        sim::render(world, camera, c.pose, frame, ro);
+        fine.integrate(frame);
+        progress.advance();
+      }
+    }
+    progress.finish();
+    const auto q = eval::prior_quality(fine, world, s.sample_points, p.fine_voxel_m);
+    s.fine_coverage = q.surface_recall;
+    s.fine_rmse_m = q.rmse_m;
+  }
+  return s;
+}
+
+}  // namespace sweepmap
