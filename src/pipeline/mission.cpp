@@ -38,6 +38,31 @@ bool segment_free(const map::DistanceField& field, const Vec3d& a, const Vec3d& 
 
 }  // namespace
 
+recon::Area mission_area(const scene::TriangleMesh& mesh) {
+  const scene::SceneStats stats = scene::compute_stats(mesh);
+  return recon::area_from_bounds(stats.bounds_local, stats.ground_height_m - mesh.origin_m.z());
+}
+
+recon::ReconRunParams recon_run_params(const PipelineParams& p, const scene::TriangleMesh& mesh) {
+  const sim::CameraIntrinsics camera = camera_of(p);
+  recon::ReconRunParams rp;
+  rp.grid.gsd_m = p.gsd_m;
+  rp.grid.camera = camera;
+  if (p.recon_altitude_m != 0.0) rp.grid.altitude_m = p.recon_altitude_m - mesh.origin_m.z();
+  rp.grid.side_overlap = p.recon_side_overlap;
+  rp.grid.front_overlap = p.recon_front_overlap;
+  rp.grid.speed_mps = p.recon_speed_mps;
+  rp.grid.accel_mps2 = p.recon_accel_mps2;
+  rp.grid.safety_margin_m = std::max(5.0, p.safety_radius_m);
+  rp.depth = recon::parse_prior_depth(p.prior_depth);
+  rp.sparse.seed = p.seed;
+  rp.seed = p.seed;
+  rp.follower_lag_s = p.follower_lag_s;
+  rp.tsdf.voxel_size_m = p.voxel_m;
+  rp.tsdf.max_range_m = std::max(100.0, 2.0 * p.gsd_m * camera.fx());
+  return rp;
+}
+
 PipelineParams resolve_params(PipelineParams p, double extent_m) {
   validate_params(p);
   if (p.voxel_m <= 0.0) p.voxel_m = recon::default_voxel_m(extent_m);
@@ -62,23 +87,8 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   const sim::RayCaster world(world_mesh);
 
   // ---- Recon and prior map (what an operator knows: the area, the ground, the top).
-  const recon::Area area =
-      recon::area_from_bounds(stats.bounds_local, stats.ground_height_m - world_mesh.origin_m.z());
-  recon::ReconRunParams rp;
-  rp.grid.gsd_m = p.gsd_m;
-  rp.grid.camera = camera;
-  if (p.recon_altitude_m != 0.0) rp.grid.altitude_m = p.recon_altitude_m - world_mesh.origin_m.z();
-  rp.grid.side_overlap = p.recon_side_overlap;
-  rp.grid.front_overlap = p.recon_front_overlap;
-  rp.grid.speed_mps = p.recon_speed_mps;
-  rp.grid.accel_mps2 = p.recon_accel_mps2;
-  rp.grid.safety_margin_m = std::max(5.0, p.safety_radius_m);
-  rp.depth = recon::parse_prior_depth(p.prior_depth);
-  rp.sparse.seed = p.seed;
-  rp.seed = p.seed;
-  rp.follower_lag_s = p.follower_lag_s;
-  rp.tsdf.voxel_size_m = p.voxel_m;
-  rp.tsdf.max_range_m = std::max(100.0, 2.0 * range_m);
+  const recon::Area area = mission_area(world_mesh);
+  const recon::ReconRunParams rp = recon_run_params(p, world_mesh);
   auto t0 = Clock::now();
   {
     const recon::ReconPlan preview = recon::plan_recon(area, p.drones, rp.grid);

@@ -66,6 +66,15 @@ class Mission {
 /// voxel size) for a scene whose larger horizontal extent is `extent_m`.
 PipelineParams resolve_params(PipelineParams params, double extent_m);
 
+/// The operator's area for a scene: its bounding box in x/y, its ground height and its top
+/// (mesh-local frame) — what Mission::run flies its recon over.
+recon::Area mission_area(const scene::TriangleMesh& mesh);
+
+/// The recon parameters Mission::run uses for resolved `params` (voxel size set): grid, camera,
+/// prior depth, map. Baselines use the same to get the same prior.
+recon::ReconRunParams recon_run_params(const PipelineParams& params,
+                                       const scene::TriangleMesh& mesh);
+
 /// Writes plan.json, report.json, report.md, PNG plots and PLY files into `dir` (positions in
 /// the scene file's frame: local + mesh.origin_m). Every file is written atomically.
 void write_outputs(const MissionResult& result, const scene::TriangleMesh& world,
