@@ -25,6 +25,8 @@ struct ReconArgs {
   double voxel = 0.0;
   double gsd = 0.05;
   double altitude = 0.0;
+  double turn_radius = recon::ReconParams{}.max_turn_radius_m;
+  double area_margin = recon::ReconParams{}.area_margin_m;
   std::string prior_depth = "completed";
   std::string out = "recon";
   std::uint64_t seed = 1;
@@ -52,6 +54,8 @@ int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
   recon::ReconRunParams p;
   p.grid.gsd_m = args.gsd;
   if (args.altitude > 0.0) p.grid.altitude_m = args.altitude - mesh.origin_m.z();
+  p.grid.max_turn_radius_m = args.turn_radius;
+  p.grid.area_margin_m = args.area_margin;
   p.depth = mode;
   p.seed = args.seed;
   p.sparse.seed = args.seed;
@@ -101,6 +105,7 @@ int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
   j["range_m"] = run.plan.range_m;
   j["lane_spacing_m"] = run.plan.lane_spacing_m;
   j["trigger_spacing_m"] = run.plan.trigger_spacing_m;
+  j["turn_radius_m"] = run.plan.turn_radius_m;
   j["depot"] = vec(run.plan.depot + mesh.origin_m);
   const auto mstats = map::compute_stats(run.map);
   j["map"] = {{"blocks", mstats.blocks},
@@ -123,8 +128,8 @@ int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
 
   eval::TopView view(world, area.min_xy - Vec2d(10, 10), area.max_xy + Vec2d(10, 10));
   for (const auto& d : run.plan.drones) {
-    std::vector<Vec3d> path;
-    for (const auto& w : d.waypoints) path.push_back(w.p_m);
+    std::vector<Vec3d> path;  // as flown, rounded turns included
+    for (const auto& s : d.flight.samples) path.push_back(s.p);
     view.polyline(path, eval::palette(d.id));
     for (const auto& c : d.captures) view.point(c.pose.position_m, eval::palette(d.id), 2);
   }
@@ -156,6 +161,12 @@ const Registrar reg{
        cmd->add_option("--gsd", a->gsd, "ground-sample distance, m/px")->capture_default_str();
        cmd->add_option("--altitude", a->altitude,
                        "flight altitude, m (file frame; default: DESIGN §2)");
+       cmd->add_option("--turn-radius", a->turn_radius,
+                       "largest radius of the turns between lanes, m (0: stop and turn in place)")
+           ->capture_default_str();
+       cmd->add_option("--area-margin", a->area_margin,
+                       "how far outside the area the drones may fly, m (the turns lie there)")
+           ->capture_default_str();
        cmd->add_option("--prior-depth", a->prior_depth,
                        "gt (rendered depth) or completed (sparse + completion)")
            ->capture_default_str();

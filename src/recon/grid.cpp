@@ -8,36 +8,35 @@
 namespace sweepmap::recon {
 namespace {
 
-/// The whole boustrophedon path as a polyline; leg i (points i → i+1) captures when lane[i].
-struct Path {
-  std::vector<Vec3d> points;
-  std::vector<bool> capture;  // per leg
-  std::vector<double> s;      // arc length at each point
-  double length() const { return s.empty() ? 0.0 : s.back(); }
-
-  /// Point at arc length `at`, and the index of the leg it lies on.
-  Vec3d point_at(double at, std::size_t& leg) const {
-    leg = static_cast<std::size_t>(std::upper_bound(s.begin(), s.end(), at) - s.begin());
-    leg = std::clamp<std::size_t>(leg, 1, points.size() - 1) - 1;
-    const double span = s[leg + 1] - s[leg];
-    const double w = span > 0 ? std::clamp((at - s[leg]) / span, 0.0, 1.0) : 0.0;
-    return points[leg] + w * (points[leg + 1] - points[leg]);
-  }
+/// The lanes end to end, parameterised by the distance flown on them (turns excluded): a drone's
+/// share is an interval of it.
+struct LaneChain {
+  std::vector<Lane> lanes;
+  double lane_length = 0.0;
+  double run_on = 0.0;  ///< non-capture straight flown before and after every captured stretch
+  double length() const { return lane_length * static_cast<double>(lanes.size()); }
 };
 
-/// The waypoints of a drone flying the path between arc lengths s0 and s1, from and back to
-/// the depot.
-std::vector<sim::Waypoint> piece_waypoints(const Path& path, const Vec3d& depot, double s0,
+/// The waypoints of a drone flying the chain between s0 and s1, from and back to the depot:
+/// per lane touched, a run-in of `run_on` on the lane's line, the captured stretch, a run-out.
+/// At a lane's end the run-in/out lies outside the area (the turn is flown there); at a cut
+/// inside a lane it overlaps the neighbour's stretch without photos.
+std::vector<sim::Waypoint> piece_waypoints(const LaneChain& chain, const Vec3d& depot, double s0,
                                            double s1) {
   std::vector<sim::Waypoint> w;
   w.push_back({depot, false});
-  std::size_t leg0, leg1;
-  const Vec3d a = path.point_at(s0, leg0);
-  const Vec3d b = path.point_at(s1, leg1);
-  w.push_back({a, false});
-  for (std::size_t leg = leg0; leg <= leg1; ++leg) {
-    const Vec3d end = leg == leg1 ? b : path.points[leg + 1];
-    w.push_back({end, static_cast<bool>(path.capture[leg])});
+  const double len = chain.lane_length;
+  for (std::size_t i = 0; i < chain.lanes.size(); ++i) {
+    const double lane_s = len * static_cast<double>(i);
+    const double a = std::max(s0, lane_s) - lane_s, b = std::min(s1, lane_s + len) - lane_s;
+    if (b - a < 1e-6) continue;
+    const Lane& lane = chain.lanes[i];
+    const Vec3d dir = (lane.end - lane.start) / len;
+    const Vec3d pa = lane.start + a * dir, pb = lane.start + b * dir;
+    w.push_back({pa - chain.run_on * dir, false});
+    w.push_back({pa, false});
+    w.push_back({pb, true});
+    w.push_back({pb + chain.run_on * dir, false});
   }
   w.push_back({depot, false});
   return w;
@@ -78,6 +77,9 @@ void validate(const Area& area, int drones, const ReconParams& p) {
   auto in = [](double v, double lo, double hi) { return v >= lo && v <= hi; };
   if (!in(p.side_overlap, 0.0, 0.95) || !in(p.front_overlap, 0.0, 0.95)) {
     throw InputError("recon overlaps must be within [0, 0.95]");
+  }
+  if (!(p.max_turn_radius_m >= 0.0) || !(p.area_margin_m >= 0.0)) {
+    throw InputError("recon max_turn_radius_m and area_margin_m must be ≥ 0 (0: stop-and-go)");
   }
   if (!(p.gsd_m > 0.0) || !(p.speed_mps > 0.0) || !(p.accel_mps2 > 0.0) ||
       !(p.yaw_rate_dps > 0.0) || !(p.sample_hz > 0.0)) {
@@ -135,25 +137,18 @@ ReconPlan plan_recon(const Area& area, int drones, const ReconParams& p) {
     depot_xy = Vec2d(0.5 * (area.min_xy.x() + area.max_xy.x()), area.min_xy.y());
   plan.depot = Vec3d(depot_xy.x(), depot_xy.y(), plan.altitude_m);
 
-  Path path;
-  for (std::size_t i = 0; i < plan.lanes.size(); ++i) {
-    if (i > 0) path.capture.push_back(false);  // the turn across to the next lane
-    path.points.push_back(plan.lanes[i].start);
-    path.points.push_back(plan.lanes[i].end);
-    path.capture.push_back(true);
-  }
-  path.s.assign(path.points.size(), 0.0);
-  for (std::size_t i = 1; i < path.points.size(); ++i) {
-    path.s[i] = path.s[i - 1] + (path.points[i] - path.points[i - 1]).norm();
-  }
-  const double total = path.length();
-  sim::LegLimits lim{p.speed_mps, p.accel_mps2, p.yaw_rate_dps, p.sample_hz};
-  const double turn_radius =
-      std::min(p.max_turn_radius_m, n > 1 ? 0.5 * plan.lane_spacing_m : p.max_turn_radius_m);
+  // Rounded turns, flown outside the area: every lane runs on by the radius past the area's edge
+  // (so it is straight over the whole area), which the operator's margin must allow.
+  plan.turn_radius_m = std::min(p.max_turn_radius_m, p.area_margin_m);
+  if (n > 1) plan.turn_radius_m = std::min(plan.turn_radius_m, 0.5 * plan.lane_spacing_m);
+  const LaneChain chain{plan.lanes, ext[u], plan.turn_radius_m};
+  const double total = chain.length();
+  const sim::LegLimits lim{p.speed_mps, p.accel_mps2, p.yaw_rate_dps, p.sample_hz};
+  const bool smooth = plan.turn_radius_m > 0.0;
+  // The split estimates each drone's time with the model of the flight it flies.
   auto piece_time = [&](double s0, double s1) {
-    const auto wps = piece_waypoints(path, plan.depot, s0, s1);
-    return turn_radius > 0.0 ? sim::smooth_path_time_s(wps, lim, turn_radius)
-                             : flight_time_s(wps, p);
+    const auto wps = piece_waypoints(chain, plan.depot, s0, s1);
+    return smooth ? sim::smooth_path_time_s(wps, lim, plan.turn_radius_m) : flight_time_s(wps, p);
   };
 
   // Min-max split into contiguous pieces: bisection on the makespan T; for a given T each drone
@@ -166,7 +161,7 @@ ReconPlan plan_recon(const Area& area, int drones, const ReconParams& p) {
         s0 = total;
       } else {
         double lo = s0, hi = total;
-        for (int it = 0; it < 50; ++it) {
+        for (int it = 0; it < 60 && hi - lo > 1e-3; ++it) {
           const double mid = 0.5 * (lo + hi);
           (piece_time(s0, mid) <= limit ? lo : hi) = mid;
         }
@@ -185,12 +180,12 @@ ReconPlan plan_recon(const Area& area, int drones, const ReconParams& p) {
   }
   if (!split(hi, cuts)) split(piece_time(0.0, total), cuts);
   cuts.back() = total;
-  // Rounded turns make a piece's time jump where a cut crosses a corner, so the greedy split can
-  // leave one drone short: move each inner cut to even out its two neighbours.
+  // A piece's time jumps where its end crosses into the next lane (one more turn), so the greedy
+  // split can leave one drone short: move each inner cut to even out its two neighbours.
   for (int pass = 0; pass < 8 && cuts.size() > 2; ++pass) {
     for (std::size_t c = 1; c + 1 < cuts.size(); ++c) {
       double lo_s = cuts[c - 1], hi_s = cuts[c + 1];
-      for (int it = 0; it < 40; ++it) {
+      for (int it = 0; it < 60 && hi_s - lo_s > 1e-3; ++it) {
         const double mid = 0.5 * (lo_s + hi_s);
         (piece_time(cuts[c - 1], mid) < piece_time(mid, cuts[c + 1]) ? lo_s : hi_s) = mid;
       }
@@ -206,10 +201,10 @@ ReconPlan plan_recon(const Area& area, int drones, const ReconParams& p) {
     DroneRecon dr;
     dr.id = d;
     if (d + 1 < static_cast<int>(cuts.size())) {
-      dr.waypoints = piece_waypoints(path, plan.depot, cuts[d], cuts[d + 1]);
+      dr.waypoints = piece_waypoints(chain, plan.depot, cuts[d], cuts[d + 1]);
       for (const auto& wp : dr.waypoints) dr.lanes += wp.capture ? 1 : 0;
-      dr.flight = turn_radius > 0.0 ? sim::fly_smooth_path(dr.waypoints, lim, turn_radius)
-                                    : sim::fly_straight_legs(dr.waypoints, lim);
+      dr.flight = smooth ? sim::fly_smooth_path(dr.waypoints, lim, plan.turn_radius_m)
+                         : sim::fly_straight_legs(dr.waypoints, lim);
       dr.captures = sim::trigger_by_distance(dr.flight, plan.trigger_spacing_m);
       dr.length_m = dr.flight.length_m();
       dr.time_s = dr.flight.duration_s();

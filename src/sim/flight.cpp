@@ -214,7 +214,9 @@ struct Profile {
 Profile build_profile(const std::vector<Waypoint>& w, const LegLimits& lim, double radius) {
   Profile pr;
   if (w.size() < 2) return pr;
-  const double ds = 0.2;
+  // Profile steps: fine on the arcs (chords close to the circle); on straights any step is
+  // exact (constant acceleration per piece) but where speeding up meets slowing down.
+  const double ds_arc = 0.2, ds_straight = 1.0;
   // Drop repeated waypoints.
   std::vector<Waypoint> pts;
   for (const auto& x : w) {
@@ -222,8 +224,11 @@ Profile build_profile(const std::vector<Waypoint>& w, const LegLimits& lim, doub
   }
   if (pts.size() < 2) return pr;
   const std::size_t n = pts.size();
-  // Tangent length cut off each corner, and whether the corner is a full stop.
-  std::vector<double> cut(n, 0.0), r_used(n, 0.0);
+  // Tangent length cut off each corner, and whether the corner is a full stop. A corner wants
+  // radius · tan(θ/2); where the two corners of one leg want more than the leg's length, both
+  // are scaled down so that they fit (a corner next to a straight-through waypoint may use its
+  // whole leg).
+  std::vector<double> want(n, 0.0), half_tan(n, 0.0), cut(n, 0.0), r_used(n, 0.0);
   std::vector<bool> reversal(n, false);
   for (std::size_t i = 1; i + 1 < n; ++i) {
     const Vec3d a = pts[i].p_m - pts[i - 1].p_m, b = pts[i + 1].p_m - pts[i].p_m;
@@ -233,9 +238,18 @@ Profile build_profile(const std::vector<Waypoint>& w, const LegLimits& lim, doub
       reversal[i] = true;
       continue;
     }
-    const double t = std::min(radius * std::tan(0.5 * theta), 0.5 * std::min(a.norm(), b.norm()));
-    cut[i] = t;
-    r_used[i] = t / std::tan(0.5 * theta);
+    half_tan[i] = std::tan(0.5 * theta);
+    want[i] = radius * half_tan[i];
+  }
+  std::vector<double> leg_scale(n, 1.0);  // leg i: from point i to i + 1
+  for (std::size_t i = 0; i + 1 < n; ++i) {
+    const double len = (pts[i + 1].p_m - pts[i].p_m).norm(), sum = want[i] + want[i + 1];
+    if (sum > len) leg_scale[i] = len / sum;
+  }
+  for (std::size_t i = 1; i + 1 < n; ++i) {
+    if (want[i] <= 0.0) continue;
+    cut[i] = want[i] * std::min(leg_scale[i - 1], leg_scale[i]);
+    r_used[i] = cut[i] / half_tan[i];
   }
   auto push = [&](const Vec3d& p, const Vec3d& tan, double kappa, bool capture, double pitch,
                   bool stop) {
@@ -261,7 +275,8 @@ Profile build_profile(const std::vector<Waypoint>& w, const LegLimits& lim, doub
     const double pitch = pts[i + 1].gimbal_pitch_deg;
     // Straight part of leg i, between the corner cuts.
     const double s0 = cut[i], s1 = len - cut[i + 1];
-    const int steps = std::max(1, static_cast<int>(std::ceil((s1 - s0) / ds)));
+    // At least two pieces, so that a short leg between two stops still gets a speed.
+    const int steps = std::max(2, static_cast<int>(std::ceil((s1 - s0) / ds_straight)));
     for (int k = 0; k <= steps; ++k) {
       const bool stop =
           (k == 0 && (i == 0 || reversal[i])) || (k == steps && (i + 2 == n || reversal[i + 1]));
@@ -277,7 +292,7 @@ Profile build_profile(const std::vector<Waypoint>& w, const LegLimits& lim, doub
       const Vec3d centre = p0 + (d2 - d2.dot(d) * d).normalized() * r;
       const Vec3d u0 = (p0 - centre).normalized(), u1 = (p1 - centre).normalized();
       const double phi = std::acos(std::clamp(u0.dot(u1), -1.0, 1.0));
-      const int arc_steps = std::max(2, static_cast<int>(std::ceil(r * phi / ds)));
+      const int arc_steps = std::max(2, static_cast<int>(std::ceil(r * phi / ds_arc)));
       const Vec3d axis = u0.cross(u1).normalized();
       for (int k = 1; k < arc_steps; ++k) {
         const double ang = phi * k / arc_steps;
@@ -290,31 +305,39 @@ Profile build_profile(const std::vector<Waypoint>& w, const LegLimits& lim, doub
       }
     }
   }
-  // Speed: caps from curvature and stops, then forward and backward passes within the
-  // friction circle |a_t|² + (v² κ)² ≤ a_max².
+  // Speed: caps from curvature (centripetal acceleration and yaw rate) and stops, then forward
+  // and backward passes within the friction circle |a_t|² + (v² κ)² ≤ a_max². A piece between
+  // two profile points has the larger curvature of its ends and a constant tangential
+  // acceleration, so it honours the circle where it is fastest, hence everywhere on it.
   const std::size_t m = pr.p.size();
-  const double vmax = lim.v_max_mps, amax = lim.a_max_mps2;
-  std::vector<double> cap(m);
+  const double vmax = lim.v_max_mps, amax = lim.a_max_mps2, yaw_rate = deg2rad(lim.yaw_rate_dps);
+  auto piece_kappa = [&](std::size_t i) { return std::max(pr.kappa[i], pr.kappa[i + 1]); };
+  auto speed_cap = [&](double kappa) {
+    return kappa > 0.0 ? std::min({vmax, std::sqrt(amax / kappa), yaw_rate / kappa}) : vmax;
+  };
+  pr.v.assign(m, vmax);
   for (std::size_t i = 0; i < m; ++i) {
-    cap[i] = pr.stop[i]
-                 ? 0.0
-                 : (pr.kappa[i] > 0.0 ? std::min(vmax, std::sqrt(amax / pr.kappa[i])) : vmax);
+    if (pr.stop[i]) pr.v[i] = 0.0;
+    if (i + 1 < m) {
+      const double c = speed_cap(piece_kappa(i));
+      pr.v[i] = std::min(pr.v[i], c);
+      pr.v[i + 1] = std::min(pr.v[i + 1], c);
+    }
   }
-  // An arc point's neighbours on the straight share its curvature limit (the turn starts there).
-  pr.v = cap;
-  auto tangential = [&](std::size_t i, double v) {
-    const double an = v * v * pr.kappa[i];
-    return std::sqrt(std::max(0.0, amax * amax - an * an));
+  // The fastest end speed² x reachable from v0 over `step` with curvature κ:
+  // x = v0² + 2·step·sqrt(a² − (x κ)²), the larger root of a quadratic.
+  auto reach = [&](double v0, double step, double kappa) {
+    const double v0sq = v0 * v0, q = 4.0 * step * step;
+    const double a2 = 1.0 + q * kappa * kappa;
+    const double disc = v0sq * v0sq - a2 * (v0sq * v0sq - q * amax * amax);
+    const double x = (v0sq + std::sqrt(std::max(0.0, disc))) / a2;
+    return std::sqrt(std::max(x, v0sq));
   };
   for (std::size_t i = 1; i < m; ++i) {
-    const double step = pr.s[i] - pr.s[i - 1];
-    pr.v[i] = std::min(pr.v[i], std::sqrt(pr.v[i - 1] * pr.v[i - 1] +
-                                          2.0 * tangential(i - 1, pr.v[i - 1]) * step));
+    pr.v[i] = std::min(pr.v[i], reach(pr.v[i - 1], pr.s[i] - pr.s[i - 1], piece_kappa(i - 1)));
   }
   for (std::size_t i = m - 1; i-- > 0;) {
-    const double step = pr.s[i + 1] - pr.s[i];
-    pr.v[i] = std::min(pr.v[i], std::sqrt(pr.v[i + 1] * pr.v[i + 1] +
-                                          2.0 * tangential(i + 1, pr.v[i + 1]) * step));
+    pr.v[i] = std::min(pr.v[i], reach(pr.v[i + 1], pr.s[i + 1] - pr.s[i], piece_kappa(i)));
   }
   pr.t.assign(m, 0.0);
   for (std::size_t i = 1; i < m; ++i) {
@@ -332,13 +355,15 @@ Profile build_profile(const std::vector<Waypoint>& w, const LegLimits& lim, doub
 double smooth_path_time_s(const std::vector<Waypoint>& waypoints, const LegLimits& limits,
                           double corner_radius_m) {
   const Profile pr = build_profile(waypoints, limits, corner_radius_m);
-  // Turns in place at reversals.
+  // Turns in place where the flight stops and changes heading, as fly_smooth_path turns.
   double turns = 0.0;
-  for (std::size_t i = 1; i < pr.p.size(); ++i) {
-    if (pr.stop[i] && i + 1 < pr.p.size()) {
-      const Vec3d a = pr.tangent[i - 1], b = pr.tangent[i + 1];
-      turns += rad2deg(std::acos(std::clamp(a.dot(b), -1.0, 1.0))) / limits.yaw_rate_dps;
-    }
+  if (pr.p.empty()) return 0.0;
+  auto heading = [](const Vec3d& t) { return rad2deg(std::atan2(t.y(), t.x())); };
+  double yaw = heading(pr.tangent.front());
+  for (std::size_t i = 0; i < pr.p.size(); ++i) {
+    const double want = pr.tangent[i].head<2>().norm() > 1e-6 ? heading(pr.tangent[i]) : yaw;
+    if (pr.stop[i]) turns += std::abs(wrap_deg(want - yaw)) / limits.yaw_rate_dps;
+    yaw = want;
   }
   return pr.duration() + turns;
 }
@@ -382,25 +407,15 @@ Flight fly_smooth_path(const std::vector<Waypoint>& waypoints, const LegLimits& 
       yaw = want;
     }
     if (i + 1 >= pr.p.size()) break;
-    // Samples at the fixed rate inside (t_i, t_{i+1}].
     const double t0 = pr.t[i] + extra, t1 = pr.t[i + 1] + extra;
-    if (f.samples.empty()) {
-      FlightSample s;
-      s.p = pr.p[0];
-      s.yaw_deg = yaw;
-      s.gimbal_pitch_deg = pr.pitch[0];
-      s.capture = pr.capture[0];
-      f.samples.push_back(s);
-    }
-    while (static_cast<double>(k + 1) * dt <= t1 + 1e-12) {
-      const double t = static_cast<double>(++k) * dt;
-      if (t <= t0) continue;
-      // Constant acceleration along the piece: s(τ) from v_i, v_{i+1}.
+    // The state at time t on piece i (constant acceleration along it: s(τ) from v_i, v_{i+1}).
+    // A piece belongs to the leg of its far end, so its photo flag is that point's.
+    auto state = [&](double t) {
       const double span = t1 - t0, step = pr.s[i + 1] - pr.s[i];
       const double tau = t - t0, v0 = pr.v[i], v1 = pr.v[i + 1];
       const double acc = span > 0 ? (v1 - v0) / span : 0.0;
       const double sl = std::clamp(v0 * tau + 0.5 * acc * tau * tau, 0.0, step);
-      const double w = step > 0 ? sl / step : 1.0;
+      const double w = step > 0 ? sl / step : 0.0;
       FlightSample s;
       s.t_s = t;
       s.p = pr.p[i] + w * (pr.p[i + 1] - pr.p[i]);
@@ -410,13 +425,36 @@ Flight fly_smooth_path(const std::vector<Waypoint>& waypoints, const LegLimits& 
       s.v = tan * v;
       // Tangential plus centripetal (towards the turn's inside: the change of tangent).
       Vec3d normal = pr.tangent[i + 1] - pr.tangent[i];
+      normal -= normal.dot(tan) * tan;
       normal = normal.norm() > 1e-12 ? Vec3d(normal.normalized()) : Vec3d::Zero();
       s.a = tan * acc + normal * (v * v * kappa);
       if (tan.head<2>().norm() > 1e-6) yaw = heading(tan);
       s.yaw_deg = yaw;
       s.gimbal_pitch_deg = pr.pitch[i + 1];
-      s.capture = pr.capture[i] && pr.capture[i + 1];
+      s.capture = pr.capture[i + 1];
+      return s;
+    };
+    if (f.samples.empty()) {
+      FlightSample s = state(t0);
+      s.capture = false;
       f.samples.push_back(s);
+    }
+    // Where photos start or stop, a sample exactly there (photos allowed), so that the camera
+    // triggers from the very start of a capture stretch to its very end.
+    if (i > 0 && pr.capture[i + 1] != pr.capture[i] && pr.s[i + 1] > pr.s[i]) {
+      FlightSample s = state(t0);
+      s.capture = true;
+      if (f.samples.back().t_s < t0 - 1e-9) {
+        f.samples.push_back(s);
+      } else if ((f.samples.back().p - s.p).norm() < 1e-9) {
+        f.samples.back().capture = true;
+      }
+    }
+    // Samples at the fixed rate inside (t_i, t_{i+1}].
+    while (static_cast<double>(k + 1) * dt <= t1 + 1e-12) {
+      const double t = static_cast<double>(++k) * dt;
+      if (t <= t0 + 1e-9) continue;
+      f.samples.push_back(state(t));
     }
   }
   // End exactly at the last point, at rest.

@@ -40,89 +40,157 @@ TEST(ReconGrid, AltitudeSpacingAndOrientation) {
   EXPECT_FALSE(plan_recon(tall, 1, p).lanes_along_x);
 }
 
+ReconParams stop_and_go() {
+  ReconParams p;
+  p.max_turn_radius_m = 0.0;
+  return p;
+}
+
 TEST(ReconGrid, FootprintsCoverTheWholeArea) {
   const Area area = city_area();
-  const ReconParams p;
-  for (int k : {1, 3}) {
-    const ReconPlan plan = plan_recon(area, k, p);
-    std::vector<sim::Capture> all;
-    for (const auto& d : plan.drones) all.insert(all.end(), d.captures.begin(), d.captures.end());
-    ASSERT_GT(all.size(), 20u);
-    int uncovered = 0;
-    // Every point of the area (1 cm inside its border, where footprint edges lie exactly).
-    const Vec2d lo = area.min_xy + Vec2d(0.01, 0.01),
-                span = area.max_xy - area.min_xy - Vec2d(0.02, 0.02);
-    for (int i = 0; i <= 48; ++i) {
-      for (int j = 0; j <= 36; ++j) {
-        const double x = lo.x() + span.x() * i / 48, y = lo.y() + span.y() * j / 36;
-        bool seen = false;
-        for (const auto& c : all) {
-          double u, v, depth;
-          if (sim::project(p.camera, c.pose, Vec3d(x, y, 0.0), u, v, depth) &&
-              sim::inside_image(p.camera, u, v)) {
-            seen = true;
-            break;
+  for (const ReconParams& p : {ReconParams{}, stop_and_go()})
+    for (int k : {1, 3, 6}) {
+      const ReconPlan plan = plan_recon(area, k, p);
+      std::vector<sim::Capture> all;
+      for (const auto& d : plan.drones) all.insert(all.end(), d.captures.begin(), d.captures.end());
+      ASSERT_GT(all.size(), 20u);
+      int uncovered = 0;
+      // Every point of the area (1 cm inside its border, where footprint edges lie exactly).
+      const Vec2d lo = area.min_xy + Vec2d(0.01, 0.01),
+                  span = area.max_xy - area.min_xy - Vec2d(0.02, 0.02);
+      for (int i = 0; i <= 48; ++i) {
+        for (int j = 0; j <= 36; ++j) {
+          const double x = lo.x() + span.x() * i / 48, y = lo.y() + span.y() * j / 36;
+          bool seen = false;
+          for (const auto& c : all) {
+            double u, v, depth;
+            if (sim::project(p.camera, c.pose, Vec3d(x, y, 0.0), u, v, depth) &&
+                sim::inside_image(p.camera, u, v)) {
+              seen = true;
+              break;
+            }
           }
+          uncovered += seen ? 0 : 1;
         }
-        uncovered += seen ? 0 : 1;
       }
+      EXPECT_EQ(uncovered, 0) << "K = " << k << ", turn radius " << plan.turn_radius_m;
     }
-    EXPECT_EQ(uncovered, 0) << "K = " << k;
-  }
 }
 
 TEST(ReconGrid, SplitIsBalancedWithinTenPercent) {
   const Area area = city_area();
-  for (int k = 1; k <= 6; ++k) {
-    const ReconPlan plan = plan_recon(area, k, {});
-    ASSERT_EQ(plan.drones.size(), static_cast<std::size_t>(k));
-    double lo = 1e18, hi = 0.0;
-    for (const auto& d : plan.drones) {
-      ASSERT_GT(d.time_s, 0.0) << "K = " << k << " drone " << d.id << " stays home";
-      lo = std::min(lo, d.time_s);
-      hi = std::max(hi, d.time_s);
+  for (const ReconParams& p : {ReconParams{}, stop_and_go()})
+    for (int k = 1; k <= 6; ++k) {
+      const ReconPlan plan = plan_recon(area, k, p);
+      ASSERT_EQ(plan.drones.size(), static_cast<std::size_t>(k));
+      double lo = 1e18, hi = 0.0;
+      for (const auto& d : plan.drones) {
+        ASSERT_GT(d.time_s, 0.0) << "K = " << k << " drone " << d.id << " stays home";
+        lo = std::min(lo, d.time_s);
+        hi = std::max(hi, d.time_s);
+      }
+      EXPECT_LE((hi - lo) / hi, 0.10)
+          << "K = " << k << ", turn radius " << plan.turn_radius_m << ": " << lo << " .. " << hi;
+      EXPECT_NEAR(plan.recon_time_s, hi, 1e-9);
+      if (k > 1) {
+        const double single = plan_recon(area, 1, p).recon_time_s;
+        EXPECT_LT(plan.recon_time_s, single * (1.0 / k + 0.35)) << "K = " << k;
+      }
     }
-    EXPECT_LE((hi - lo) / hi, 0.10) << "K = " << k << ": " << lo << " .. " << hi;
-    EXPECT_NEAR(plan.recon_time_s, hi, 1e-9);
-    if (k > 1) {
-      const double single = plan_recon(area, 1, {}).recon_time_s;
-      EXPECT_LT(plan.recon_time_s, single * (1.0 / k + 0.35)) << "K = " << k;
+}
+
+TEST(ReconGrid, FlightLimitsAndTriggerSpacing) {
+  ReconParams smooth;
+  smooth.speed_mps = 6.0;
+  smooth.accel_mps2 = 1.5;
+  smooth.yaw_rate_dps = 40.0;
+  ReconParams stop = smooth;
+  stop.max_turn_radius_m = 0.0;
+  for (bool rounded : {true, false}) {
+    const ReconParams& p = rounded ? smooth : stop;
+    const ReconPlan plan = plan_recon(city_area(), 2, p);
+    EXPECT_EQ(plan.turn_radius_m > 0.0, rounded);
+    for (const auto& d : plan.drones) {
+      const auto& s = d.flight.samples;
+      ASSERT_GT(s.size(), 100u);
+      EXPECT_NEAR((s.front().p - plan.depot).norm(), 0.0, 1e-9);
+      EXPECT_NEAR((s.back().p - plan.depot).norm(), 0.0, 1e-9);
+      for (std::size_t i = 0; i < s.size(); ++i) {
+        EXPECT_LE(s[i].v.norm(), p.speed_mps * 1.0001);
+        EXPECT_LE(s[i].a.norm(), p.accel_mps2 * 1.0001);
+        EXPECT_NEAR(s[i].p.z(), plan.altitude_m, 1e-9);
+        if (i > 0) {
+          // Positions agree with the velocities (finite differences); yaw rate within its limit.
+          const double dt = s[i].t_s - s[i - 1].t_s;
+          ASSERT_GT(dt, 0.0);
+          EXPECT_LE((s[i].p - s[i - 1].p).norm(), p.speed_mps * dt * 1.001 + 1e-9);
+          const double dyaw = std::fmod(s[i].yaw_deg - s[i - 1].yaw_deg + 540.0, 360.0) - 180.0;
+          EXPECT_LE(std::abs(dyaw) / dt, p.yaw_rate_dps * 1.01);
+        }
+      }
+      // Photos along a lane are exactly one trigger spacing apart, straight down.
+      int checked = 0;
+      for (std::size_t i = 1; i < d.captures.size(); ++i) {
+        const Vec3d a = d.captures[i - 1].pose.position_m, b = d.captures[i].pose.position_m;
+        const bool same_lane = std::abs(a.y() - b.y()) < 1e-6;
+        if (!same_lane) continue;
+        EXPECT_NEAR((b - a).norm(), plan.trigger_spacing_m, 1e-6);
+        EXPECT_NEAR(d.captures[i].pose.gimbal_pitch_deg, -90.0, 1e-9);
+        ++checked;
+      }
+      EXPECT_GT(checked, 10);
     }
   }
 }
 
-TEST(ReconGrid, FlightLimitsAndTriggerSpacing) {
-  ReconParams p;
-  p.speed_mps = 6.0;
-  p.accel_mps2 = 1.5;
-  const ReconPlan plan = plan_recon(city_area(), 2, p);
-  for (const auto& d : plan.drones) {
-    const auto& s = d.flight.samples;
-    ASSERT_GT(s.size(), 100u);
-    EXPECT_NEAR((s.front().p - plan.depot).norm(), 0.0, 1e-9);
-    EXPECT_NEAR((s.back().p - plan.depot).norm(), 0.0, 1e-9);
-    for (std::size_t i = 0; i < s.size(); ++i) {
-      EXPECT_LE(s[i].v.norm(), p.speed_mps * 1.0001);
-      EXPECT_LE(s[i].a.norm(), p.accel_mps2 * 1.0001);
-      EXPECT_NEAR(s[i].p.z(), plan.altitude_m, 1e-9);
-      if (i > 0) {
-        // Positions agree with the velocities (finite differences).
-        const double dt = s[i].t_s - s[i - 1].t_s;
-        ASSERT_GT(dt, 0.0);
-        EXPECT_LE((s[i].p - s[i - 1].p).norm(), p.speed_mps * dt * 1.001 + 1e-9);
+TEST(ReconGrid, RoundedTurnsRunOnOutsideTheAreaWithinTheMargin) {
+  const Area area = city_area();
+  for (double margin : {10.0, 3.0, 0.0}) {
+    ReconParams p;
+    p.area_margin_m = margin;
+    const ReconPlan plan = plan_recon(area, 3, p);
+    EXPECT_NEAR(plan.turn_radius_m, std::min({margin, 10.0, 0.5 * plan.lane_spacing_m}), 1e-9);
+    std::vector<double> lane_y;
+    for (const Lane& l : plan.lanes) lane_y.push_back(l.start.y());
+    double max_out = 0.0;
+    for (const auto& d : plan.drones) {
+      for (const auto& s : d.flight.samples) {
+        const Vec2d xy = s.p.head<2>();
+        const Vec2d out = (area.min_xy - xy).cwiseMax(xy - area.max_xy).cwiseMax(0.0);
+        max_out = std::max(max_out, out.maxCoeff());
+        if (!s.capture) continue;
+        // Every photo-taking sample is on a lane's straight line, inside the area.
+        bool on_lane = false;
+        for (double y : lane_y) on_lane = on_lane || std::abs(s.p.y() - y) < 1e-9;
+        EXPECT_TRUE(on_lane) << s.p.transpose();
+        EXPECT_GE(s.p.x(), area.min_xy.x() - 1e-9);
+        EXPECT_LE(s.p.x(), area.max_xy.x() + 1e-9);
+      }
+      for (const auto& c : d.captures) {
+        EXPECT_NEAR(std::abs(std::remainder(c.pose.body_yaw_deg, 180.0)), 0.0, 1e-6);
       }
     }
-    // Photos along a lane are exactly one trigger spacing apart.
-    int checked = 0;
-    for (std::size_t i = 1; i < d.captures.size(); ++i) {
-      const Vec3d a = d.captures[i - 1].pose.position_m, b = d.captures[i].pose.position_m;
-      const bool same_lane = std::abs(a.y() - b.y()) < 1e-6;
-      if (!same_lane) continue;
-      EXPECT_NEAR((b - a).norm(), plan.trigger_spacing_m, 1e-6);
-      EXPECT_NEAR(d.captures[i].pose.gimbal_pitch_deg, -90.0, 1e-9);
-      ++checked;
+    // Every lane is photographed from its very start (the turn lies beyond it).
+    for (const Lane& l : plan.turn_radius_m > 0.0 ? plan.lanes : std::vector<Lane>{}) {
+      bool first = false;
+      for (const auto& d : plan.drones) {
+        for (const auto& c : d.captures)
+          first = first || (c.pose.position_m - l.start).norm() < 1e-6;
+      }
+      EXPECT_TRUE(first) << "margin " << margin << ": no photo at " << l.start.transpose();
     }
-    EXPECT_GT(checked, 10);
+    // The lanes run on by the radius: the flight reaches it, never beyond.
+    EXPECT_LE(max_out, plan.turn_radius_m + 1e-6) << "margin " << margin;
+    EXPECT_GE(max_out, plan.turn_radius_m - 0.05) << "margin " << margin;
+  }
+}
+
+TEST(ReconGrid, RoundedTurnsAreFasterThanStopAndGo) {
+  const Area area = city_area();
+  for (int k : {1, 4}) {
+    const double smooth = plan_recon(area, k, {}).recon_time_s;
+    const double stop = plan_recon(area, k, stop_and_go()).recon_time_s;
+    EXPECT_LT(smooth, stop) << "K = " << k;
   }
 }
 
@@ -134,6 +202,9 @@ TEST(ReconGrid, BadParametersAreInputErrors) {
   EXPECT_THROW(plan_recon(area, 1, p), InputError);
   p = {};
   p.side_overlap = 1.0;
+  EXPECT_THROW(plan_recon(area, 1, p), InputError);
+  p = {};
+  p.area_margin_m = -1.0;
   EXPECT_THROW(plan_recon(area, 1, p), InputError);
   area.max_xy = area.min_xy;
   EXPECT_THROW(plan_recon(area, 1, {}), InputError);

@@ -22,9 +22,16 @@ struct ReconParams {
   double accel_mps2 = 2.0;
   double yaw_rate_dps = 90.0;
   double sample_hz = 20.0;
-  /// Rounded corners flown without stopping (radius: half the lane spacing, at most this);
-  /// 0: stop-and-go, turning in place at every corner.
-  double max_turn_radius_m = 0.0;
+  /// Rounded corners flown without stopping: radius half the lane spacing (a U-turn from lane to
+  /// lane), at most this and at most `area_margin_m`; 0: stop-and-go, turning in place at every
+  /// corner. On an arc the speed is at most sqrt(a·r) (4.5 m/s at 10 m and 2 m/s²).
+  double max_turn_radius_m = 10.0;
+  /// How far outside the area, horizontally, the operator lets the drones fly. Every lane runs on
+  /// past the area's edge by the turn radius, so it is flown straight (and photographed) over the
+  /// whole area and the turns lie outside it; the radius is therefore never above this margin
+  /// (0: turns in place at the area's edge). The turns are flown at the recon altitude, so the
+  /// area's stated highest point (Area::top_z_m) must hold over the area grown by this margin.
+  double area_margin_m = 10.0;
   sim::CameraIntrinsics camera;
 };
 
@@ -50,15 +57,19 @@ inline Area area_from_bounds(const Aabb& bounds, double ground_z_m) {
   return a;
 }
 
-/// One lane of the grid: a straight nadir pass from `start` to `end` at the recon altitude.
+/// One lane of the grid: a straight nadir pass from `start` to `end` (the area's edges) at the
+/// recon altitude. With rounded turns the flight runs on by ReconPlan::turn_radius_m past both
+/// ends, without photos.
 struct Lane {
   Vec3d start = Vec3d::Zero(), end = Vec3d::Zero();
 };
 
 struct DroneRecon {
   int id = 0;
-  std::vector<sim::Waypoint> waypoints;  ///< depot → its share of the lanes → depot
-  int lanes = 0;                         ///< lanes (or parts of lanes) flown
+  /// Depot → its share of the lanes → depot. Per lane (or part of one): a run-in of the turn
+  /// radius on the lane's line, the captured stretch, a run-out.
+  std::vector<sim::Waypoint> waypoints;
+  int lanes = 0;  ///< lanes (or parts of lanes) flown
   double length_m = 0.0;
   double time_s = 0.0;
   sim::Flight flight;
@@ -70,6 +81,9 @@ struct ReconPlan {
   double range_m = 0.0;                                      ///< R = gsd · f, the resolution range
   double footprint_across_m = 0.0, footprint_along_m = 0.0;  ///< on the ground
   double lane_spacing_m = 0.0, trigger_spacing_m = 0.0;
+  /// Radius of the rounded turns (0: stop-and-go). Every flight sample lies within this of the
+  /// area (or on the way to the depot).
+  double turn_radius_m = 0.0;
   bool lanes_along_x = true;
   Vec3d depot = Vec3d::Zero();
   std::vector<Lane> lanes;         ///< in boustrophedon order
@@ -86,7 +100,9 @@ inline double default_voxel_m(double max_extent_m) {
 /// Default altitude (DESIGN §2 Resolution): the higher of ground + 0.8·R and top + margin.
 double default_altitude_m(const Area& area, const ReconParams& params);
 
-/// Plans the grid and its split among `drones` drones (≥ 1). Throws InputError on a degenerate
+/// Plans the grid and its split among `drones` drones (≥ 1): contiguous shares of the lanes, cut
+/// so that the longest drone's time (estimated with the same flight model it then flies:
+/// rounded turns or stop-and-go) is as short as possible. Throws InputError on a degenerate
 /// area, an altitude not above the top of the area, or parameters out of range.
 ReconPlan plan_recon(const Area& area, int drones, const ReconParams& params = {});
 

@@ -75,10 +75,13 @@ struct LegLimits {
 Flight fly_straight_legs(const std::vector<Waypoint>& waypoints, const LegLimits& limits);
 
 /// Smooth flight through the waypoints: every corner is rounded by a circular arc of radius at
-/// most `corner_radius_m` (smaller where the legs are short), and the speed follows the fastest
-/// profile with |v| ≤ v_max and |a| ≤ a_max — tangential and centripetal together — starting
-/// and ending at rest. Reversals (turns above 170°) stop and turn in place. Heading along the
-/// path; photos allowed on the parts of capture legs.
+/// most `corner_radius_m` (smaller where a leg is too short for the arcs at both its ends), and
+/// the speed follows the fastest profile with |v| ≤ v_max, |a| ≤ a_max — tangential and
+/// centripetal together — and a yaw rate (v / radius on the arcs) ≤ yaw_rate, starting and
+/// ending at rest. Straight-through waypoints (collinear legs) are flown without slowing down.
+/// Reversals (turns above 170°) stop and turn in place. Heading along the path; photos allowed
+/// on the parts of capture legs (an arc's first half belongs to the leg before its corner).
+/// Sampled at `sample_hz`, plus one sample exactly where each photo stretch starts and ends.
 Flight fly_smooth_path(const std::vector<Waypoint>& waypoints, const LegLimits& limits,
                        double corner_radius_m);
 
