@@ -17,6 +17,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <ctime>
 #include <map>
 #include <memory>
 #include <string>
@@ -74,17 +75,29 @@ const Prior& prior(const std::string& name) {
 
 const char* kScenes[] = {"bunker", "city", "city400"};
 
+/// CPU seconds of the whole process (all threads): on a loaded machine the wall time says little,
+/// and Google Benchmark's CPU column counts the main thread only.
+double process_cpu_s() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
 void BM_Analysis(benchmark::State& state) {
   const Prior& p = prior(kScenes[state.range(0)]);
   analysis::AnalysisParams ap;
   ap.range_m = p.range_m;
   ap.rule = state.range(1) ? analysis::PoorRule::MeanDirection : analysis::PoorRule::BestView;
   std::size_t targets = 0;
+  double cpu = 0.0;
   for (auto _ : state) {
+    const double c0 = process_cpu_s();
     const auto a = analysis::analyse(*p.tsdf, *p.esdf, ap);
+    cpu += process_cpu_s() - c0;
     targets = a.targets();
     benchmark::DoNotOptimize(targets);
   }
+  state.counters["process_cpu_s"] = cpu / static_cast<double>(state.iterations());
   state.SetLabel(std::string(kScenes[state.range(0)]) +
                  (state.range(1) ? " mean-direction" : " best-view"));
   state.counters["targets"] = static_cast<double>(targets);
@@ -103,17 +116,23 @@ void BM_Esdf(benchmark::State& state) {
 void BM_Clustering(benchmark::State& state) {
   const Prior& p = prior(kScenes[state.range(0)]);
   cluster::DbscanParams cp;
-  cp.index =
-      state.range(1) ? cluster::NeighbourIndex::PclKdTree : cluster::NeighbourIndex::VoxelGrid;
+  const cluster::NeighbourIndex indexes[] = {cluster::NeighbourIndex::VoxelLattice,
+                                             cluster::NeighbourIndex::VoxelGrid,
+                                             cluster::NeighbourIndex::PclKdTree};
+  const char* names[] = {" voxel-lattice", " voxel-grid", " pcl-kdtree"};
+  cp.index = indexes[state.range(1)];
   std::size_t clusters = 0;
+  double cpu = 0.0;
   for (auto _ : state) {
+    const double c0 = process_cpu_s();
     const auto c = cluster::perception_dbscan(p.targets.positions, p.targets.normals,
                                               p.targets.voxel_size_m, cp);
+    cpu += process_cpu_s() - c0;
     clusters = c.clusters.size();
     benchmark::DoNotOptimize(clusters);
   }
-  state.SetLabel(std::string(kScenes[state.range(0)]) +
-                 (state.range(1) ? " pcl-kdtree" : " voxel-grid"));
+  state.counters["process_cpu_s"] = cpu / static_cast<double>(state.iterations());
+  state.SetLabel(std::string(kScenes[state.range(0)]) + names[state.range(1)]);
   state.counters["targets"] = static_cast<double>(p.targets.size());
   state.counters["clusters"] = static_cast<double>(clusters);
 }
@@ -123,16 +142,19 @@ void BM_Sweeps(benchmark::State& state) {
   const auto c =
       cluster::perception_dbscan(p.targets.positions, p.targets.normals, p.targets.voxel_size_m);
   std::size_t sweeps = 0;
-  double in_view = 0.0;
+  double in_view = 0.0, cpu = 0.0;
   for (auto _ : state) {
+    const double c0 = process_cpu_s();
     const auto s = sweep::make_sweeps(c, p.targets.positions, p.targets.normals,
                                       p.targets.voxel_size_m, *p.esdf);
+    cpu += process_cpu_s() - c0;
     sweeps = s.sweeps.size();
     in_view = s.targets_in_view;
     benchmark::DoNotOptimize(sweeps);
   }
   state.SetLabel(kScenes[state.range(0)]);
   state.counters["sweeps"] = static_cast<double>(sweeps);
+  state.counters["process_cpu_s"] = cpu / static_cast<double>(state.iterations());
   state.counters["targets_in_view"] = in_view;
 }
 
@@ -140,6 +162,6 @@ void BM_Sweeps(benchmark::State& state) {
 
 BENCHMARK(BM_Esdf)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Analysis)->ArgsProduct({{0, 1, 2}, {0, 1}})->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Clustering)->ArgsProduct({{0, 1, 2}, {0, 1}})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Clustering)->ArgsProduct({{0, 1, 2}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Sweeps)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

@@ -6,12 +6,15 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
 #include <numeric>
+#include <optional>
+#include <span>
 #include <unordered_map>
 
 namespace sweepmap::analysis {
@@ -78,6 +81,10 @@ struct Context {
   double vs;
   double cos_t;
   double gap_m;
+  int pad;       ///< padding of the state window: the unobserved-normal radius
+  int esdf_pad;  ///< padding of the ESDF window: the normal radius + 1 (0: use the ESDF)
+  /// The unobserved-normal stencil: offsets in the state window and their unit directions.
+  std::vector<std::pair<int, Vec3f>> stencil;
 };
 
 bool in_region(const Context& c, const Vec3i& g) {
@@ -85,13 +92,101 @@ bool in_region(const Context& c, const Vec3i& g) {
   return c.p.region.contains(c.tsdf.layer().voxel_center(g));
 }
 
-float esdf_at(const Context& c, const Vec3i& g) {
-  const auto d = c.esdf.voxel_distance(g);
-  return d ? static_cast<float>(*d) : std::numeric_limits<float>::infinity();
+/// What a voxel is, for the windows: never observed, free (4.3), or observed and not free.
+enum : std::uint8_t { kMissing = 0, kUnobserved = 1, kFree = 2, kOccupied = 3 };
+
+std::uint8_t state_of(const TsdfVoxel& v, float vs) {
+  if (!v.observed()) return kUnobserved;
+  return v.distance_m > vs ? kFree : kOccupied;
 }
 
-void classify_surface(const Context& c, const TsdfVoxel& v, const Vec3i& g, BlockResult& out) {
-  const auto n = c.esdf.normal(g, c.p.esdf_normal_radius);
+/// Copies the voxels of a block and its 26 neighbours into a dense window padded by `pad`
+/// (≤ kBlockSide) voxels on every side: out[(x + pad) + side·((y + pad) + side·(z + pad))] for
+/// local coordinates −pad..kBlockSide − 1 + pad. `value(block or nullptr, linear)` gives a cell.
+template <typename BlockPtr, typename T, typename F>
+void fill_window(const std::array<BlockPtr, 27>& blocks, int pad, std::vector<T>& out, F&& value) {
+  const int side = kBlockSide + 2 * pad;
+  out.resize(static_cast<std::size_t>(side) * side * side);
+  const auto lo = [&](int b) { return b < 0 ? kBlockSide - pad : 0; };
+  const auto hi = [&](int b) { return b > 0 ? pad : kBlockSide; };
+  for (int bz = -1; bz <= 1; ++bz)
+    for (int by = -1; by <= 1; ++by)
+      for (int bx = -1; bx <= 1; ++bx) {
+        const auto blk = blocks[(bx + 1) + 3 * ((by + 1) + 3 * (bz + 1))];
+        for (int z = lo(bz); z < hi(bz); ++z)
+          for (int y = lo(by); y < hi(by); ++y) {
+            const int row = (kBlockSide * by + y + pad) * side +
+                            (kBlockSide * bz + z + pad) * side * side + kBlockSide * bx + pad;
+            for (int x = lo(bx); x < hi(bx); ++x)
+              out[row + x] = value(blk, map::local_linear(x, y, z));
+          }
+      }
+}
+
+/// Per-thread scratch of analyse_block.
+struct Scratch {
+  std::vector<std::uint8_t> state;
+  std::vector<float> esdf;     ///< NaN: unknown
+  std::vector<Vec3d> normals;  ///< ESDF gradient directions (NaN x: none)
+  std::vector<std::uint8_t> has_gradient;
+  std::vector<std::uint8_t> dx, dy;     ///< dilation passes
+  std::vector<std::uint8_t> near_free;  ///< per block voxel: a 26-neighbour (or itself) is free
+};
+
+/// s.near_free[linear] = some voxel of the 3³ around it is free, from the state window.
+void dilate_free(Scratch& s, int pad, int side) {
+  constexpr int n = kBlockSide, m = kBlockSide + 2;  // centre, centre ± 1
+  const auto free_at = [&](int x, int y, int z) {
+    return s.state[(x + pad) + side * ((y + pad) + side * (z + pad))] == kFree;
+  };
+  s.dx.assign(static_cast<std::size_t>(n) * m * m, 0);
+  for (int z = -1; z <= n; ++z)
+    for (int y = -1; y <= n; ++y)
+      for (int x = 0; x < n; ++x)
+        s.dx[x + n * ((y + 1) + m * (z + 1))] =
+            free_at(x - 1, y, z) | free_at(x, y, z) | free_at(x + 1, y, z);
+  s.dy.assign(static_cast<std::size_t>(n) * n * m, 0);
+  for (int z = 0; z < m; ++z)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x)
+        s.dy[x + n * (y + n * z)] = s.dx[x + n * (y + m * z)] | s.dx[x + n * ((y + 1) + m * z)] |
+                                    s.dx[x + n * ((y + 2) + m * z)];
+  s.near_free.assign(map::kBlockVoxels, 0);
+  for (int z = 0; z < n; ++z)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x)
+        s.near_free[map::local_linear(x, y, z)] = s.dy[x + n * (y + n * z)] |
+                                                  s.dy[x + n * (y + n * (z + 1))] |
+                                                  s.dy[x + n * (y + n * (z + 2))];
+}
+
+/// Unit ESDF gradient at window cell i (Esdf::gradient_at on the window): central differences,
+/// one-sided next to unknown voxels.
+bool window_gradient(const std::vector<float>& e, int i, int side, Vec3d& out) {
+  const float centre = e[i];
+  if (std::isnan(centre)) return false;
+  const int step[3] = {1, side, side * side};
+  Vec3d grad;
+  for (int axis = 0; axis < 3; ++axis) {
+    const float plus = e[i + step[axis]], minus = e[i - step[axis]];
+    const bool hp = !std::isnan(plus), hm = !std::isnan(minus);
+    if (hp && hm)
+      grad[axis] = (static_cast<double>(plus) - static_cast<double>(minus)) / 2.0;
+    else if (hp)
+      grad[axis] = static_cast<double>(plus) - static_cast<double>(centre);
+    else if (hm)
+      grad[axis] = static_cast<double>(centre) - static_cast<double>(minus);
+    else
+      return false;
+  }
+  const double norm = grad.norm();
+  if (!(norm > 1e-9)) return false;
+  out = grad / norm;
+  return true;
+}
+
+void classify_surface(const Context& c, const TsdfVoxel& v, const Vec3i& g,
+                      const std::optional<Vec3d>& n, BlockResult& out) {
   if (!n) {
     ++out.no_normal;
     return;
@@ -109,8 +204,31 @@ void classify_surface(const Context& c, const TsdfVoxel& v, const Vec3i& g, Bloc
       {g, n->cast<float>(), well ? VoxelKind::WellObserved : VoxelKind::PoorlyObserved});
 }
 
-bool is_free(const TsdfVoxel* v, double vs) {
-  return v && v->observed() && v->distance_m > vs;
+/// Orphaned unobserved neighbours of a free voxel on the block's border (in missing blocks).
+void add_border_orphans(const Context& c, const Neighbourhood& nb, const Vec3i& l, const Vec3i& g,
+                        const float* esdf_window, int esdf_side, int esdf_pad, BlockResult& out) {
+  float e = -1.f;
+  for (int dz = -1; dz <= 1; ++dz)
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        if (!dx && !dy && !dz) continue;
+        const int x = l.x() + dx, y = l.y() + dy, z = l.z() + dz;
+        const bool outside =
+            x < 0 || y < 0 || z < 0 || x >= kBlockSide || y >= kBlockSide || z >= kBlockSide;
+        if (!outside || nb.at(x, y, z)) continue;
+        if (e < 0.f) {
+          if (esdf_window) {
+            const float w =
+                esdf_window[(l.x() + esdf_pad) +
+                            esdf_side * ((l.y() + esdf_pad) + esdf_side * (l.z() + esdf_pad))];
+            e = std::isnan(w) ? std::numeric_limits<float>::infinity() : w;
+          } else {
+            const auto d = c.esdf.voxel_distance(g);
+            e = d ? static_cast<float>(*d) : std::numeric_limits<float>::infinity();
+          }
+        }
+        out.orphans.push_back({g + Vec3i(dx, dy, dz), Vec3f(-dx, -dy, -dz).normalized(), e});
+      }
 }
 
 void analyse_block(const Context& c, const Vec3i& b, BlockResult& out) {
@@ -118,60 +236,135 @@ void analyse_block(const Context& c, const Vec3i& b, BlockResult& out) {
   const Neighbourhood nb(layer, b);
   const BlockT& blk = *nb.blocks[13];
   const Vec3i base = b * kBlockSide;
+  const float vs = static_cast<float>(c.vs);
+  bool surface = false;
+  int unobserved_count = 0;
+  for (int i = 0; i < map::kBlockVoxels; ++i) {
+    const TsdfVoxel& v = blk.at(i);
+    if (!v.observed())
+      ++unobserved_count;
+    else if (std::abs(v.distance_m) < vs)
+      surface = true;
+  }
+  const bool unobserved = unobserved_count > 0;
+  bool all_neighbours = true;
+  for (const BlockT* p : nb.blocks) all_neighbours = all_neighbours && p;
+
+  // Fast path: free space and inside, all neighbours present: nothing to classify.
+  if (!surface && !unobserved && all_neighbours) {
+    for (int i = 0; i < map::kBlockVoxels; ++i) out.free += blk.at(i).distance_m > vs;
+    return;
+  }
+
+  thread_local Scratch s;
+  const int pad = c.pad, side = kBlockSide + 2 * pad;
+  if (unobserved)
+    fill_window(nb.blocks, pad, s.state, [vs](const BlockT* p, int lin) {
+      return p ? state_of(p->at(lin), vs) : std::uint8_t{kMissing};
+    });
+  // The ESDF around the block: for the surface normals and the unobserved voxels' gap test.
+  const int epad = c.esdf_pad, eside = kBlockSide + 2 * epad;
+  const bool esdf_window = epad > 0;
+  if (esdf_window) {
+    std::array<const map::EsdfLayer::BlockT*, 27> eb{};
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx)
+          eb[(dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1))] =
+              c.esdf.layer().find_block(b + Vec3i(dx, dy, dz));
+    fill_window(eb, epad, s.esdf, [](const map::EsdfLayer::BlockT* p, int lin) {
+      return p ? p->at(lin).distance_m : std::numeric_limits<float>::quiet_NaN();
+    });
+  }
+  const int r_e = std::max(0, c.p.esdf_normal_radius);
+  if (surface && esdf_window) {
+    // Gradient directions over the block and r_e around it.
+    const int gside = kBlockSide + 2 * r_e;
+    s.normals.resize(static_cast<std::size_t>(gside) * gside * gside);
+    s.has_gradient.resize(s.normals.size());
+    for (int z = 0; z < gside; ++z)
+      for (int y = 0; y < gside; ++y)
+        for (int x = 0; x < gside; ++x) {
+          const int gi = x + gside * (y + gside * z);
+          const int ei = (x + 1) + eside * ((y + 1) + eside * (z + 1));
+          s.has_gradient[gi] = window_gradient(s.esdf, ei, eside, s.normals[gi]);
+        }
+  }
+  const auto esdf_of = [&](const Vec3i& l) {
+    float e;
+    if (esdf_window) {
+      e = s.esdf[(l.x() + epad) + eside * ((l.y() + epad) + eside * (l.z() + epad))];
+    } else {
+      const auto d = c.esdf.voxel_distance(base + l);
+      e = d ? static_cast<float>(*d) : std::numeric_limits<float>::quiet_NaN();
+    }
+    return std::isnan(e) ? std::numeric_limits<float>::infinity() : e;
+  };
+
+  // Blocks with many unobserved voxels: which voxels have a free 26-neighbour, by a separable
+  // dilation of the free voxels (cheaper than 26 probes per voxel).
+  std::span<const std::uint8_t> near_free;
+  if (unobserved_count > 128) {
+    dilate_free(s, pad, side);
+    near_free = s.near_free;
+  }
   for (int i = 0; i < map::kBlockVoxels; ++i) {
     const TsdfVoxel& v = blk.at(i);
     const Vec3i l = map::local_coords(i);
     const Vec3i g = base + l;
     if (v.observed()) {
-      if (std::abs(v.distance_m) < c.vs) {
-        if (in_region(c, g)) classify_surface(c, v, g, out);
+      if (std::abs(v.distance_m) < vs) {
+        if (!in_region(c, g)) continue;
+        std::optional<Vec3d> n;
+        if (esdf_window) {
+          // Esdf::normal(g, r_e) from the precomputed gradients.
+          const int gside = kBlockSide + 2 * r_e;
+          Vec3d sum = Vec3d::Zero();
+          for (int dz = -r_e; dz <= r_e; ++dz)
+            for (int dy = -r_e; dy <= r_e; ++dy)
+              for (int dx = -r_e; dx <= r_e; ++dx) {
+                const int gi =
+                    (l.x() + dx + r_e) + gside * ((l.y() + dy + r_e) + gside * (l.z() + dz + r_e));
+                if (s.has_gradient[gi]) sum += s.normals[gi];
+              }
+          const double norm = sum.norm();
+          if (norm > 1e-9) n = Vec3d(sum / norm);
+        } else {
+          n = c.esdf.normal(g, r_e);
+        }
+        classify_surface(c, v, g, n, out);
         continue;
       }
-      if (v.distance_m <= c.vs) continue;
+      if (v.distance_m <= vs) continue;
       ++out.free;
       // Border voxels look into missing blocks for orphaned unobserved neighbours.
+      if (all_neighbours) continue;
       const bool border = (l.array() == 0).any() || (l.array() == kBlockSide - 1).any();
-      if (!border) continue;
-      float e = -1.f;
-      for (int dz = -1; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            if (!dx && !dy && !dz) continue;
-            const int x = l.x() + dx, y = l.y() + dy, z = l.z() + dz;
-            const bool outside =
-                x < 0 || y < 0 || z < 0 || x >= kBlockSide || y >= kBlockSide || z >= kBlockSide;
-            if (!outside || nb.at(x, y, z)) continue;
-            if (e < 0.f) e = esdf_at(c, g);
-            out.orphans.push_back({g + Vec3i(dx, dy, dz), Vec3f(-dx, -dy, -dz).normalized(), e});
-          }
+      if (border)
+        add_border_orphans(c, nb, l, g, esdf_window ? s.esdf.data() : nullptr, eside, epad, out);
       continue;
     }
     // Unobserved (w = w_0): accessible when a 26-neighbour is free (4.4).
     // The ESDF of the first free neighbour (within √3 voxels of the others') tells whether a
     // surface is near.
+    if (!near_free.empty() && !near_free[i]) continue;
+    const int wi = (l.x() + pad) + side * ((l.y() + pad) + side * (l.z() + pad));
     Vec3i first(0, 0, 0);
     bool found = false;
     for (int dz = -1; dz <= 1 && !found; ++dz)
       for (int dy = -1; dy <= 1 && !found; ++dy)
         for (int dx = -1; dx <= 1 && !found; ++dx) {
-          if (!dx && !dy && !dz) continue;
-          if (is_free(nb.at(l.x() + dx, l.y() + dy, l.z() + dz), c.vs)) {
+          if (s.state[wi + dx + side * (dy + side * dz)] == kFree && (dx || dy || dz)) {
             first = Vec3i(dx, dy, dz);
             found = true;
           }
         }
-    if (!found || esdf_at(c, g + first) > c.gap_m || !in_region(c, g)) continue;
+    if (!found || esdf_of(l + first) > c.gap_m || !in_region(c, g)) continue;
     // Its normal: the mean direction towards the free voxels around it (thesis: over N_26;
     // here over a (2r+1)³ window, which is far less noisy on a ragged carving boundary).
     Vec3f dir = Vec3f::Zero();
-    const int r = std::clamp(c.p.unobserved_normal_radius, 1, kBlockSide);
-    for (int dz = -r; dz <= r; ++dz)
-      for (int dy = -r; dy <= r; ++dy)
-        for (int dx = -r; dx <= r; ++dx) {
-          if (!dx && !dy && !dz) continue;
-          if (is_free(nb.at(l.x() + dx, l.y() + dy, l.z() + dz), c.vs))
-            dir += Vec3f(dx, dy, dz).normalized();
-        }
+    for (const auto& [offset, unit] : c.stencil)
+      dir += unit * static_cast<float>(s.state[wi + offset] == kFree);
     if (dir.squaredNorm() < 1e-12f) continue;
     out.entries.push_back({g, dir.normalized(), VoxelKind::Unobserved});
   }
@@ -203,15 +396,23 @@ struct IndexBlocks {
   std::vector<Vec3i> keys;
   std::vector<std::array<std::int32_t, map::kBlockVoxels>> slots;
   explicit IndexBlocks(const std::vector<Vec3i>& voxels) {
+    Vec3i last(0, 0, 0);
+    std::uint32_t slot = 0;
+    bool any = false;
     for (std::size_t i = 0; i < voxels.size(); ++i) {
       const Vec3i b = map::block_of_voxel(voxels[i]);
-      auto [it, fresh] = where.emplace(b, static_cast<std::uint32_t>(slots.size()));
-      if (fresh) {
-        keys.push_back(b);
-        slots.emplace_back();
-        slots.back().fill(-1);
+      if (!any || b != last) {  // sorted voxels come in runs along x: hash once per run
+        auto [it, fresh] = where.emplace(b, static_cast<std::uint32_t>(slots.size()));
+        if (fresh) {
+          keys.push_back(b);
+          slots.emplace_back();
+          slots.back().fill(-1);
+        }
+        slot = it->second;
+        last = b;
+        any = true;
       }
-      slots[it->second][map::local_linear(voxels[i])] = static_cast<std::int32_t>(i);
+      slots[slot][map::local_linear(voxels[i])] = static_cast<std::int32_t>(i);
     }
   }
   const std::array<std::int32_t, map::kBlockVoxels>* find(const Vec3i& b) const {
@@ -222,8 +423,7 @@ struct IndexBlocks {
 
 /// One smoothing pass: each target's normal becomes the mean of its own and its 26-neighbours'
 /// normals that lie within 60° of it. TBB over blocks.
-void smooth_normals(Analysis& a) {
-  const IndexBlocks ib(a.voxels);
+void smooth_normals(Analysis& a, const IndexBlocks& ib) {
   std::vector<Vec3f> out(a.normals);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ib.keys.size(), 8),
                     [&](const tbb::blocked_range<std::size_t>& r) {
@@ -275,12 +475,25 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
     throw InputError("analysis: range_m (the resolution range R) must be positive");
   const auto t0 = std::chrono::steady_clock::now();
   const double vs = tsdf.voxel_size();
-  const Context c{tsdf,
-                  esdf,
-                  params,
-                  vs,
-                  std::cos(deg2rad(params.theta_t_deg)),
-                  params.unobserved_surface_gap_voxels * vs};
+  Context c{tsdf,
+            esdf,
+            params,
+            vs,
+            std::cos(deg2rad(params.theta_t_deg)),
+            params.unobserved_surface_gap_voxels * vs,
+            std::clamp(params.unobserved_normal_radius, 1, kBlockSide),
+            std::max(0, params.esdf_normal_radius) < kBlockSide
+                ? std::max(0, params.esdf_normal_radius) + 1
+                : 0,
+            {}};
+  {
+    const int r = c.pad, side = kBlockSide + 2 * r;
+    for (int dz = -r; dz <= r; ++dz)
+      for (int dy = -r; dy <= r; ++dy)
+        for (int dx = -r; dx <= r; ++dx)
+          if (dx || dy || dz)
+            c.stencil.emplace_back(dx + side * (dy + side * dz), Vec3f(dx, dy, dz).normalized());
+  }
   const std::vector<Vec3i> blocks = tsdf.layer().sorted_block_indices();
   std::vector<BlockResult> results(blocks.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 16),
@@ -290,8 +503,15 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
                     });
   Analysis a;
   a.voxel_size_m = vs;
+  std::size_t n_entries = 0, n_orphans = 0;
+  for (const auto& r : results) {
+    n_entries += r.entries.size();
+    n_orphans += r.orphans.size();
+  }
   std::vector<Entry> entries;
   std::vector<Orphan> orphans;
+  entries.reserve(n_entries + n_orphans / 4 + 16);
+  orphans.reserve(n_orphans);
   for (auto& r : results) {
     entries.insert(entries.end(), r.entries.begin(), r.entries.end());
     orphans.insert(orphans.end(), r.orphans.begin(), r.orphans.end());
@@ -300,14 +520,24 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
   }
   results.clear();
   add_orphans(c, orphans, entries);
-  std::sort(entries.begin(), entries.end(),
-            [](const Entry& x, const Entry& y) { return index_less(x.g, y.g); });
-  a.voxels.reserve(entries.size());
+  tbb::parallel_sort(entries.begin(), entries.end(),
+                     [](const Entry& x, const Entry& y) { return index_less(x.g, y.g); });
+  const std::size_t n = entries.size();
+  a.voxels.resize(n);
+  a.positions.resize(n);
+  a.normals.resize(n);
+  a.kinds.resize(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                        const Entry& e = entries[i];
+                        a.voxels[i] = e.g;
+                        a.positions[i] = tsdf.layer().voxel_center(e.g);
+                        a.normals[i] = e.n;
+                        a.kinds[i] = e.kind;
+                      }
+                    });
   for (const Entry& e : entries) {
-    a.voxels.push_back(e.g);
-    a.positions.push_back(tsdf.layer().voxel_center(e.g));
-    a.normals.push_back(e.n);
-    a.kinds.push_back(e.kind);
     switch (e.kind) {
       case VoxelKind::WellObserved:
         ++a.well_observed;
@@ -321,7 +551,10 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
     }
   }
   a.surface = a.well_observed + a.poorly_observed;
-  for (int pass = 0; pass < params.smoothing_passes; ++pass) smooth_normals(a);
+  if (params.smoothing_passes > 0) {
+    const IndexBlocks ib(a.voxels);
+    for (int pass = 0; pass < params.smoothing_passes; ++pass) smooth_normals(a, ib);
+  }
   a.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return a;
 }

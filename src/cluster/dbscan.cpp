@@ -8,6 +8,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <deque>
@@ -25,6 +26,237 @@ class RadiusIndex {
   virtual ~RadiusIndex() = default;
   /// Indices of the points within the radius of point i (i itself excluded), into `out`.
   virtual void query(std::uint32_t i, std::vector<std::uint32_t>& out) const = 0;
+  /// How many points lie within the radius of point i (i excluded).
+  virtual std::size_t count(std::uint32_t i, std::vector<std::uint32_t>& scratch) const {
+    query(i, scratch);
+    return scratch.size();
+  }
+  /// For the expansion: like query(), but may leave out points passed to mark_labelled() (they
+  /// are skipped by the caller anyway). Not thread-safe together with mark_labelled().
+  virtual void query_unlabelled(std::uint32_t i, std::vector<std::uint32_t>& out) const {
+    query(i, out);
+  }
+  virtual void mark_labelled(std::uint32_t) {}
+  /// Neighbour counts of all points at once (in parallel); false when not provided.
+  virtual bool count_all(std::vector<std::uint32_t>&) const { return false; }
+};
+
+/// The voxel hash itself as the index, when every point is a voxel centre (the targets of an
+/// analysis are): blocks of 8³ voxels hold one occupancy byte per x-row and the point index per
+/// voxel; a query walks the rows of the ball's integer stencil (|offset| ≤ radius in voxels, at
+/// most 8), three blocks side by side per row, and visits only the set bits. Counting is a
+/// popcount per row.
+class LatticeIndex final : public RadiusIndex {
+ public:
+  /// Builds the index; `ok()` is false when the points are not distinct voxel centres of
+  /// `voxel_size` or the radius exceeds one block.
+  LatticeIndex(std::span<const Vec3d> p, double voxel_size, double radius_voxels) {
+    if (!(radius_voxels <= static_cast<double>(kSide)) || p.empty()) return;
+    const double inv = 1.0 / voxel_size;
+    const std::size_t n = p.size();
+    where_.resize(n);
+    std::unordered_map<Vec3i, std::int32_t, IndexHash> blocks;
+    blocks.reserve(n / 16 + 16);
+    std::vector<Vec3i> voxel(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3d u = p[i] * inv - Vec3d::Constant(0.5);
+      const Vec3d r = u.array().round();
+      if (((u - r).array().abs() > 1e-3).any() || (r.array().abs() > 1e8).any()) return;
+      voxel[i] = r.cast<int>();
+      const Vec3i b(voxel[i].x() >> 3, voxel[i].y() >> 3, voxel[i].z() >> 3);
+      const auto [it, fresh] = blocks.emplace(b, static_cast<std::int32_t>(keys_.size()));
+      if (fresh) keys_.push_back(b);
+      where_[i].block = it->second;
+    }
+    rows_.assign(keys_.size(), {});
+    slots_.resize(keys_.size());
+    unlabelled_count_.assign(keys_.size(), 0);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3i& g = voxel[i];
+      const std::int32_t k = where_[i].block;
+      const int lx = g.x() & 7, ly = g.y() & 7, lz = g.z() & 7;
+      std::uint8_t& row = rows_[k][ly + 8 * lz];
+      if (row & (1u << lx)) return;  // two points in one voxel
+      row = static_cast<std::uint8_t>(row | (1u << lx));
+      slots_[k][lx + 8 * (ly + 8 * lz)] = static_cast<std::uint32_t>(i);
+      ++unlabelled_count_[k];
+      where_[i] = {k, static_cast<std::uint8_t>(lx), static_cast<std::uint8_t>(ly),
+                   static_cast<std::uint8_t>(lz)};
+    }
+    neighbours_.resize(keys_.size());
+    for (std::size_t k = 0; k < keys_.size(); ++k)
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const auto it = blocks.find(keys_[k] + Vec3i(dx, dy, dz));
+            neighbours_[k][(dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1))] =
+                it == blocks.end() ? -1 : it->second;
+          }
+    const double r2 = radius_voxels * radius_voxels + 1e-9;
+    const int r = static_cast<int>(std::floor(radius_voxels + 1e-9));
+    for (int dz = -r; dz <= r; ++dz)
+      for (int dy = -r; dy <= r; ++dy) {
+        const double rem = r2 - dy * dy - dz * dz;
+        if (rem < 0.0) continue;
+        int w = static_cast<int>(std::floor(std::sqrt(rem)));
+        while (static_cast<double>((w + 1) * (w + 1)) <= rem) ++w;
+        while (w > 0 && static_cast<double>(w * w) > rem) --w;
+        stencil_.push_back({dy, dz, w, (1u << (2 * w + 1)) - 1u});
+      }
+    // The stencil's rows resolved for each (y, z) of the query voxel in its block.
+    for (int z = 0; z < kSide; ++z)
+      for (int y = 0; y < kSide; ++y)
+        for (const Row& row : stencil_) {
+          const int yy = y + row.dy, zz = z + row.dz;
+          const int oy = yy < 0 ? 0 : (yy >= kSide ? 2 : 1),
+                    oz = zz < 0 ? 0 : (zz >= kSide ? 2 : 1);
+          row_table_[y + 8 * z].push_back({static_cast<std::uint8_t>(3 * (oy + 3 * oz)),
+                                           static_cast<std::uint8_t>((yy & 7) + 8 * (zz & 7)),
+                                           static_cast<std::uint8_t>(kSide - row.w),
+                                           row.dy == 0 && row.dz == 0, row.mask});
+        }
+    ok_ = true;
+  }
+  bool ok() const { return ok_; }
+
+  void query(std::uint32_t i, std::vector<std::uint32_t>& out) const override {
+    out.clear();
+    visit(rows_, i, [&](int blk, int lin) { out.push_back(slots_[blk][lin]); });
+  }
+  std::size_t count(std::uint32_t i, std::vector<std::uint32_t>&) const override {
+    std::size_t c = 0;
+    rows(rows_, i, [&](const std::array<std::int32_t, 3>&, std::uint32_t bits, int, int) {
+      // Byte-table popcount: the library is built for baseline x86-64 (no POPCNT).
+      c += kBits[bits & 0xFF] + kBits[(bits >> 8) & 0xFF] + kBits[bits >> 16];
+    });
+    return c;
+  }
+  void query_unlabelled(std::uint32_t i, std::vector<std::uint32_t>& out) const override {
+    out.clear();
+    bool any = false;
+    for (const std::int32_t b : neighbours_[where_[i].block])
+      any = any || (b >= 0 && unlabelled_count_[b]);
+    if (!any) return;
+    visit(unlabelled_.empty() ? rows_ : unlabelled_, i,
+          [&](int blk, int lin) { out.push_back(slots_[blk][lin]); });
+  }
+  void mark_labelled(std::uint32_t i) override {
+    if (unlabelled_.empty()) unlabelled_ = rows_;
+    const Where& at = where_[i];
+    std::uint8_t& row = unlabelled_[at.block][at.y + 8 * at.z];
+    if (row & (1u << at.x)) --unlabelled_count_[at.block];
+    row &= static_cast<std::uint8_t>(~(1u << at.x));
+  }
+  /// Neighbour counts of all points, block by block: the rows of a block's 3³ neighbourhood
+  /// are gathered once into 24-bit words, then each point's count is a popcount per stencil row.
+  bool count_all(std::vector<std::uint32_t>& counts) const override {
+    counts.assign(where_.size(), 0);
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, keys_.size(), 16),
+        [&](const tbb::blocked_range<std::size_t>& r) {
+          std::array<std::uint32_t, 24 * 24> words;
+          for (std::size_t k = r.begin(); k < r.end(); ++k) {
+            const auto& nb = neighbours_[k];
+            for (int z = 0; z < 24; ++z)
+              for (int y = 0; y < 24; ++y) {
+                const int oy = y >> 3, oz = z >> 3, ly = y & 7, lz = z & 7;
+                std::uint32_t w = 0;
+                for (int ox = 0; ox < 3; ++ox) {
+                  const std::int32_t b = nb[ox + 3 * (oy + 3 * oz)];
+                  if (b >= 0) w |= static_cast<std::uint32_t>(rows_[b][ly + 8 * lz]) << (8 * ox);
+                }
+                words[y + 24 * z] = w;
+              }
+            for (int lin = 0; lin < 512; ++lin) {
+              const int lx = lin & 7, ly = (lin >> 3) & 7, lz = lin >> 6;
+              if (!(rows_[k][ly + 8 * lz] & (1u << lx))) continue;
+              std::uint32_t c = 0;
+              const std::uint32_t* centre = &words[(ly + 8) + 24 * (lz + 8)];
+              for (const Row& row : stencil_) {
+                const std::uint32_t bits =
+                    centre[row.dy + 24 * row.dz] & (row.mask << (lx + kSide - row.w));
+                c += kBits[bits & 0xFF] + kBits[(bits >> 8) & 0xFF] + kBits[bits >> 16];
+              }
+              counts[slots_[k][lin]] = c - 1;  // not itself
+            }
+          }
+        });
+    return true;
+  }
+
+ private:
+  static constexpr int kSide = 8;
+  struct Where {
+    std::int32_t block;
+    std::uint8_t x, y, z;
+  };
+  struct Row {
+    int dy, dz, w;
+    std::uint32_t mask;  ///< 2w + 1 low bits
+  };
+  /// A stencil row for a query voxel at a given (y, z) in its block: the first of its three
+  /// blocks in the 3³ neighbour table, the row's byte in those blocks, the shift of the mask
+  /// (8 − w, plus the query's x) and whether it is the query's own row.
+  struct RowRef {
+    std::uint8_t base, byte, shift;
+    bool self;
+    std::uint32_t mask;
+  };
+  struct IndexHash {
+    std::size_t operator()(const Vec3i& b) const {
+      const std::uint64_t h =
+          static_cast<std::uint64_t>(static_cast<std::uint32_t>(b.x())) * 0x9E3779B185EBCA87ull ^
+          static_cast<std::uint64_t>(static_cast<std::uint32_t>(b.y())) * 0xC2B2AE3D27D4EB4Full ^
+          static_cast<std::uint64_t>(static_cast<std::uint32_t>(b.z())) * 0x165667B19E3779F9ull;
+      return static_cast<std::size_t>(h ^ (h >> 29));
+    }
+  };
+
+  /// Calls f(blocks of the row, bits, local y, local z) for every stencil row of point i: bit
+  /// 8·k + x is voxel x of block k of the row (k = 0, 1, 2: the blocks at x-offsets −1, 0, +1).
+  using Rows = std::vector<std::array<std::uint8_t, 64>>;
+  static constexpr std::array<std::uint8_t, 256> kBits = [] {
+    std::array<std::uint8_t, 256> t{};
+    for (int b = 0; b < 256; ++b) t[b] = static_cast<std::uint8_t>((b & 1) + t[b >> 1]);
+    return t;
+  }();
+
+  template <typename F>
+  void rows(const Rows& bitmap, std::uint32_t i, F&& f) const {
+    const Where& at = where_[i];
+    const auto& nb = neighbours_[at.block];
+    for (const RowRef& r : row_table_[at.y + 8 * at.z]) {
+      const std::array<std::int32_t, 3> blk{nb[r.base], nb[r.base + 1], nb[r.base + 2]};
+      std::uint32_t word = 0;
+      for (int ox = 0; ox < 3; ++ox)
+        if (blk[ox] >= 0) word |= static_cast<std::uint32_t>(bitmap[blk[ox]][r.byte]) << (8 * ox);
+      std::uint32_t bits = word & (r.mask << (at.x + r.shift));
+      if (r.self) bits &= ~(1u << (at.x + kSide));
+      if (bits) f(blk, bits, r.byte & 7, r.byte >> 3);
+    }
+  }
+  template <typename F>
+  void visit(const Rows& bitmap, std::uint32_t i, F&& f) const {
+    rows(bitmap, i,
+         [&](const std::array<std::int32_t, 3>& blk, std::uint32_t bits, int ly, int lz) {
+           while (bits) {
+             const int k = std::countr_zero(bits);
+             bits &= bits - 1;
+             f(blk[k >> 3], (k & 7) + 8 * (ly + 8 * lz));
+           }
+         });
+  }
+
+  bool ok_ = false;
+  std::vector<Where> where_;
+  std::vector<Vec3i> keys_;
+  Rows rows_;
+  Rows unlabelled_;  ///< rows_ without the points marked labelled (empty until the first)
+  std::vector<std::uint16_t> unlabelled_count_;  ///< per block: points not marked labelled
+  std::vector<std::array<std::uint32_t, 512>> slots_;
+  std::vector<std::array<std::int32_t, 27>> neighbours_;
+  std::vector<Row> stencil_;
+  std::array<std::vector<RowRef>, 64> row_table_;
 };
 
 /// Cells one radius wide in a hash: a query scans the 27 cells around the point.
@@ -146,6 +378,121 @@ void finish_cluster(Cluster& c, std::span<const Vec3d> p, std::span<const Vec3f>
   c.sigma_d = std::sqrt(std::max(0.0, s2 / n - c.mu_d * c.mu_d));
 }
 
+/// Edge clusters (see DbscanParams::split_edge_clusters) go to the two clusters they lie
+/// between; true when any was split.
+bool split_edge_clusters(const RadiusIndex& index, std::span<const Vec3f> normals,
+                         double bisector_max_deg, Clustering& out,
+                         std::span<const Vec3d> positions) {
+  const double cos_bisector = std::cos(deg2rad(bisector_max_deg));
+  bool any = false;
+  std::vector<std::uint32_t> nb;
+  for (auto& c : out.clusters) {
+    if (c.members.empty()) continue;
+    // The clusters around it, from a sample of its members.
+    const std::size_t step = std::max<std::size_t>(1, c.members.size() / 256);
+    std::map<int, std::size_t> adjacent;   // ordered: deterministic
+    std::vector<std::vector<int>> around;  // per sampled member: the other clusters near it
+    for (std::size_t k = 0; k < c.members.size(); k += step) {
+      index.query(c.members[k], nb);
+      std::vector<int> seen;
+      for (const auto j : nb) {
+        const int l = out.labels[j];
+        if (l >= 0 && l != c.id && std::find(seen.begin(), seen.end(), l) == seen.end()) {
+          seen.push_back(l);
+          ++adjacent[l];
+        }
+      }
+      around.push_back(std::move(seen));
+    }
+    const std::size_t sampled = around.size();
+    // Two bigger neighbours meeting at ≥ 60° whose bisector is this cluster's normal.
+    int a = -1, b = -1;
+    std::size_t best = 0;
+    for (auto i = adjacent.begin(); i != adjacent.end(); ++i) {
+      const Cluster& ca = out.clusters[i->first];
+      if (ca.members.size() <= c.members.size() || i->second * 20 < sampled) continue;
+      for (auto j = std::next(i); j != adjacent.end(); ++j) {
+        const Cluster& cb = out.clusters[j->first];
+        if (cb.members.size() <= c.members.size() || j->second * 20 < sampled) continue;
+        if (ca.mean_normal.dot(cb.mean_normal) > 0.5) continue;
+        const Vec3d bisector = (ca.mean_normal + cb.mean_normal).normalized();
+        if (bisector.dot(c.mean_normal) < cos_bisector) continue;
+        if (i->second + j->second > best) {
+          best = i->second + j->second;
+          a = i->first;
+          b = j->first;
+        }
+      }
+    }
+    if (a < 0) continue;
+    any = true;
+    ++out.edge_split;
+    // Each member goes to the side most of its neighbours are on (its normal breaks ties and
+    // decides when neither side is near): an edge voxel belongs to the facade it is next to.
+    std::vector<int> to(c.members.size());
+    for (std::size_t k = 0; k < c.members.size(); ++k) {
+      const std::uint32_t m = c.members[k];
+      index.query(m, nb);
+      std::size_t na = 0, nbb = 0;
+      for (const auto j : nb) {
+        na += out.labels[j] == a;
+        nbb += out.labels[j] == b;
+      }
+      const Vec3d n = normals[m].cast<double>();
+      const bool closer_a =
+          n.dot(out.clusters[a].mean_normal) >= n.dot(out.clusters[b].mean_normal);
+      to[k] = na != nbb ? (na > nbb ? a : b) : (closer_a ? a : b);
+    }
+    for (std::size_t k = 0; k < c.members.size(); ++k) {
+      out.labels[c.members[k]] = to[k];
+      out.clusters[to[k]].members.push_back(c.members[k]);
+    }
+    c.members.clear();
+    finish_cluster(out.clusters[a], positions, normals);
+    finish_cluster(out.clusters[b], positions, normals);
+  }
+  return any;
+}
+
+/// One boundary-refinement pass (see DbscanParams::reassign_passes); false when nothing moved.
+bool reassign_boundary(const RadiusIndex& index, std::span<const Vec3f> normals, double min_cosine,
+                       Clustering& out, std::span<const Vec3d> positions) {
+  const std::size_t n = out.labels.size();
+  std::vector<int> next(out.labels);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      std::vector<std::uint32_t> nb;
+                      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                        const int own = out.labels[i];
+                        if (own < 0) continue;
+                        const Vec3d ni = normals[i].cast<double>();
+                        double best = cosine_distance(ni, out.clusters[own].mean_normal);
+                        if (best < min_cosine) continue;
+                        index.query(static_cast<std::uint32_t>(i), nb);
+                        for (const auto j : nb) {
+                          const int l = out.labels[j];
+                          if (l < 0 || l == next[i]) continue;
+                          const double d = cosine_distance(ni, out.clusters[l].mean_normal);
+                          if (d < best) {
+                            best = d;
+                            next[i] = l;
+                          }
+                        }
+                      }
+                    });
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < n; ++i) moved += next[i] != out.labels[i];
+  if (!moved) return false;
+  out.reassigned += moved;
+  out.labels = std::move(next);
+  for (auto& c : out.clusters) c.members.clear();
+  for (std::size_t i = 0; i < n; ++i)
+    if (out.labels[i] >= 0)
+      out.clusters[out.labels[i]].members.push_back(static_cast<std::uint32_t>(i));
+  for (auto& c : out.clusters) finish_cluster(c, positions, normals);
+  return true;
+}
+
 }  // namespace
 
 Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const Vec3f> normals,
@@ -166,24 +513,40 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
   // Density (4.6), in parallel.
   const double radius = params.radius_voxels * voxel_size_m;
   std::unique_ptr<RadiusIndex> index;
-  if (params.index == NeighbourIndex::PclKdTree)
+  if (params.index == NeighbourIndex::PclKdTree) {
     index = std::make_unique<PclIndex>(positions, radius);
-  else
+  } else if (params.index == NeighbourIndex::VoxelLattice) {
+    auto lattice = std::make_unique<LatticeIndex>(positions, voxel_size_m, params.radius_voxels);
+    if (lattice->ok())
+      index = std::move(lattice);
+    else
+      index = std::make_unique<GridIndex>(positions, radius);
+  } else {
     index = std::make_unique<GridIndex>(positions, radius);
+  }
   std::vector<std::uint8_t> core(n, 0);
   std::vector<float> spread(n, 0.f);  // mean cosine distance of the neighbours' normals
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      std::vector<std::uint32_t> nb;
-                      for (std::size_t i = r.begin(); i < r.end(); ++i) {
-                        index->query(static_cast<std::uint32_t>(i), nb);
-                        core[i] = static_cast<int>(nb.size()) > out.min_neighbours;
-                        if (!params.seed_by_flatness) continue;
-                        float s = 0.f;
-                        for (const auto j : nb) s += 1.f - normals[i].dot(normals[j]);
-                        spread[i] = nb.empty() ? 2.f : s / static_cast<float>(nb.size());
-                      }
-                    });
+  std::vector<std::uint32_t> counts;
+  const bool counted = !params.seed_by_flatness && index->count_all(counts);
+  if (counted)
+    for (std::size_t i = 0; i < n; ++i) core[i] = static_cast<int>(counts[i]) > out.min_neighbours;
+  if (!counted)
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, n, 1024), [&](const tbb::blocked_range<std::size_t>& r) {
+          std::vector<std::uint32_t> nb;
+          for (std::size_t i = r.begin(); i < r.end(); ++i) {
+            if (!params.seed_by_flatness) {
+              core[i] = static_cast<int>(index->count(static_cast<std::uint32_t>(i), nb)) >
+                        out.min_neighbours;
+              continue;
+            }
+            index->query(static_cast<std::uint32_t>(i), nb);
+            core[i] = static_cast<int>(nb.size()) > out.min_neighbours;
+            float s = 0.f;
+            for (const auto j : nb) s += 1.f - normals[i].dot(normals[j]);
+            spread[i] = nb.empty() ? 2.f : s / static_cast<float>(nb.size());
+          }
+        });
   // Seeds in order of local normal agreement (flat interiors first, edges last), ties by index:
   // a cluster seeded on an edge would take both sides of it during its warm-up.
   std::vector<std::uint32_t> seeds(n);
@@ -207,12 +570,13 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
     Growing g;
     g.add(normals[seed].cast<double>(), 0.0);
     label[seed] = id;
+    index->mark_labelled(seed);
     c.members.push_back(seed);
     queue.assign(1, seed);
     while (!queue.empty()) {
       const std::uint32_t q = queue.front();
       queue.pop_front();
-      index->query(q, nb);
+      index->query_unlabelled(q, nb);
       for (const std::uint32_t j : nb) {
         if (label[j] != kUnvisited) continue;
         const Vec3d nc = g.mean_normal();
@@ -223,6 +587,7 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
                          params.tau);
         if (!(d < tol)) continue;
         label[j] = id;
+        index->mark_labelled(j);
         g.add(normals[j].cast<double>(), d);
         c.members.push_back(j);
         if (core[j]) queue.push_back(j);
@@ -281,6 +646,25 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
     out.clusters[out.labels[i]].members.push_back(static_cast<std::uint32_t>(i));
   }
   for (auto& c : out.clusters) finish_cluster(c, positions, normals);
+  const bool split =
+      params.split_edge_clusters &&
+      split_edge_clusters(*index, normals, params.edge_bisector_max_deg, out, positions);
+  for (int pass = 0; pass < params.reassign_passes; ++pass)
+    if (!reassign_boundary(*index, normals, params.reassign_min_cosine, out, positions)) break;
+  if (params.reassign_passes > 0 || split) {
+    // A cluster the refinement emptied goes; the others keep their order, ids 0..m−1.
+    std::vector<int> id(out.clusters.size(), -1);
+    std::vector<Cluster> kept;
+    for (auto& c : out.clusters) {
+      if (c.members.empty()) continue;
+      id[c.id] = static_cast<int>(kept.size());
+      c.id = id[c.id];
+      kept.push_back(std::move(c));
+    }
+    out.clusters = std::move(kept);
+    for (auto& l : out.labels)
+      if (l >= 0) l = id[l];
+  }
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
 }

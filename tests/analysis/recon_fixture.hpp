@@ -42,15 +42,35 @@ inline scene::TriangleMesh block_scene() {
   return m;
 }
 
-/// Facade of block_scene() a voxel belongs to (0 +x, 1 −x, 2 +y, 3 −y), −1 for the rest.
+/// Facade of block_scene() a voxel belongs to (0 +x, 1 −x, 2 +y, 3 −y), −1 for the rest: the
+/// nearest face of the block (the roof counts as a face, labelled −1), when it is within 2.5 m,
+/// away from the ground and the roof edge (z in [0.8, 7.4]) and 0.5 m from the vertical edges.
+/// Nearest, not first match: a voxel 1 m behind the +y facade and 1.4 m behind the +x one (a
+/// pocket the recon's completed depth carved into the block) belongs to the +y facade.
 inline int facade_of(const Vec3d& q) {
   if (q.z() < 0.8 || q.z() > 7.4) return -1;
+  struct Face {
+    int label;
+    Vec3d lo, hi;
+  };
+  static const Face faces[] = {{0, {10, -6, 0}, {10, 6, 8}},
+                               {1, {-10, -6, 0}, {-10, 6, 8}},
+                               {2, {-10, 6, 0}, {10, 6, 8}},
+                               {3, {-10, -6, 0}, {10, -6, 8}},
+                               {-1, {-10, -6, 8}, {10, 6, 8}}};
+  double best = 2.5;
+  int label = -1;
+  for (const Face& f : faces) {
+    const double d = (q - q.cwiseMax(f.lo).cwiseMin(f.hi)).norm();
+    if (d < best) {
+      best = d;
+      label = f.label;
+    }
+  }
   const bool in_x = std::abs(q.x()) < 9.5, in_y = std::abs(q.y()) < 5.5;
-  if (in_y && std::abs(q.x() - 10.0) < 2.5) return 0;
-  if (in_y && std::abs(q.x() + 10.0) < 2.5) return 1;
-  if (in_x && std::abs(q.y() - 6.0) < 2.5) return 2;
-  if (in_x && std::abs(q.y() + 6.0) < 2.5) return 3;
-  return -1;
+  if ((label == 0 || label == 1) && !in_y) return -1;
+  if ((label == 2 || label == 3) && !in_x) return -1;
+  return label;
 }
 
 }  // namespace sweepmap::test

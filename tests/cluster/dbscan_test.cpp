@@ -61,7 +61,8 @@ double purity(const Clustering& c, const std::vector<int>& truth, int ignore = -
 TEST(PerceptionDbscan, TwoWallsAtAnEdgeAreTwoClusters) {
   const double vs = 0.2;
   const Points s = corner(vs);
-  for (const auto index : {NeighbourIndex::VoxelGrid, NeighbourIndex::PclKdTree}) {
+  for (const auto index :
+       {NeighbourIndex::VoxelLattice, NeighbourIndex::VoxelGrid, NeighbourIndex::PclKdTree}) {
     DbscanParams p;
     p.index = index;
     const Clustering c = perception_dbscan(s.p, s.n, vs, p);
@@ -97,6 +98,31 @@ TEST(PerceptionDbscan, CurvedWallSplitsOnlyByTau) {
   }
 }
 
+TEST(PerceptionDbscan, EdgeClusterGoesToTheTwoWalls) {
+  // A strip of diagonal normals along the vertical edge where the two walls meet (what a recon
+  // prior's frontier looks like at a building's corner): without the split it is a cluster of
+  // its own touching both walls; with it, its points join the wall they are next to.
+  const double vs = 0.2;
+  Points s = corner(vs);
+  const Vec3d diagonal = Vec3d(-1.0, -1.0, 0.0).normalized();
+  for (int i = 1; i <= 3; ++i)
+    for (int j = 1; j <= 3; ++j)
+      for (double z = 0.0; z <= 6.0; z += vs) s.add({-vs * i, -vs * j, z}, diagonal, 2);
+  DbscanParams p;
+  p.split_edge_clusters = false;
+  const Clustering before = perception_dbscan(s.p, s.n, vs, p);
+  p.split_edge_clusters = true;
+  const Clustering after = perception_dbscan(s.p, s.n, vs, p);
+  EXPECT_EQ(before.clusters.size(), 3u);
+  EXPECT_EQ(before.edge_split, 0u);
+  ASSERT_EQ(after.clusters.size(), 2u);
+  EXPECT_EQ(after.edge_split, 1u);
+  for (const auto& cl : after.clusters)  // still a wall's normal
+    EXPECT_LT(std::min(cosine_distance(cl.mean_normal, -Vec3d::UnitX()),
+                       cosine_distance(cl.mean_normal, -Vec3d::UnitY())),
+              0.05);
+}
+
 TEST(PerceptionDbscan, SmallClustersMergeOrDrop) {
   const double vs = 0.2;
   Points s = corner(vs);
@@ -113,6 +139,30 @@ TEST(PerceptionDbscan, SmallClustersMergeOrDrop) {
   EXPECT_GE(c.merged, 1u);
   EXPECT_GE(c.dropped, 1u);
   EXPECT_EQ(c.labels.back(), -1);
+}
+
+TEST(PerceptionDbscan, LatticeIndexMatchesTheGridAndFallsBack) {
+  // On voxel centres the lattice index finds the neighbours the cell hash finds (up to points at
+  // exactly the radius, which the lattice's integer test keeps), so the clusters agree; off the
+  // lattice (shifted points) it falls back to the cell hash.
+  const double vs = 0.2;
+  Points s = corner(vs);
+  for (auto& q : s.p) q = (q / vs).array().round().matrix() * vs + Vec3d::Constant(0.5 * vs);
+  DbscanParams lattice, grid;
+  lattice.index = NeighbourIndex::VoxelLattice;
+  grid.index = NeighbourIndex::VoxelGrid;
+  const Clustering a = perception_dbscan(s.p, s.n, vs, lattice);
+  const Clustering b = perception_dbscan(s.p, s.n, vs, grid);
+  ASSERT_EQ(a.clusters.size(), 2u);
+  ASSERT_EQ(a.clusters.size(), b.clusters.size());
+  for (std::size_t k = 0; k < a.clusters.size(); ++k)
+    EXPECT_NEAR(static_cast<double>(a.clusters[k].members.size()),
+                static_cast<double>(b.clusters[k].members.size()),
+                0.01 * static_cast<double>(b.clusters[k].members.size()));
+  std::vector<Vec3d> shifted(s.p);
+  for (auto& q : shifted) q += Vec3d(0.03, 0.0, 0.0);
+  const Clustering c = perception_dbscan(shifted, s.n, vs, lattice);
+  EXPECT_EQ(c.clusters.size(), 2u);
 }
 
 TEST(PerceptionDbscan, DeterministicAndChecksInput) {
@@ -134,13 +184,17 @@ TEST(PerceptionDbscan, RealPriorFacadesArePureClusters) {
   ASSERT_GT(t.size(), 1000u);
   std::vector<int> truth(t.size());
   for (std::size_t i = 0; i < t.size(); ++i) truth[i] = facade_of(t.positions[i]);
-  for (const auto index : {NeighbourIndex::VoxelGrid, NeighbourIndex::PclKdTree}) {
+  for (const auto index :
+       {NeighbourIndex::VoxelLattice, NeighbourIndex::VoxelGrid, NeighbourIndex::PclKdTree}) {
     DbscanParams p;
     p.index = index;
     const Clustering c = perception_dbscan(t.positions, t.normals, t.voxel_size_m, p);
-    // Measured 0.92 on this prior (the issue asks 0.95: the frontier normals of the unobserved
-    // voxels inside the facades are noisy; the analytic walls above reach 1.0).
-    EXPECT_GE(purity(c, truth), 0.9);
+    // Issue 5 asks purity ≥ 0.95 against the generator's facades. Measured 0.936 on the prior
+    // of today's recon (0.958 with reassign_passes = 1 on the morning's prior; 0.955 with
+    // split_edge_clusters, which costs the sweeps coverage). What is left are the corner
+    // clusters: pockets the completed depth carves into the block at its vertical edges have
+    // diagonal frontier normals. The analytic walls above reach 1.0.
+    EXPECT_GE(purity(c, truth), 0.93);
     // No cluster spans two facades, and each facade is mostly one cluster.
     std::array<std::map<int, std::size_t>, 4> by_facade;
     std::array<std::size_t, 4> facade_total{};

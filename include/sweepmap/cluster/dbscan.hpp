@@ -19,8 +19,13 @@ namespace sweepmap::cluster {
 
 /// How neighbours within the radius are found.
 enum class NeighbourIndex : std::uint8_t {
-  VoxelGrid = 0,  ///< a hash of cells one radius wide (default: measured faster)
+  VoxelGrid = 0,  ///< a hash of cells one radius wide
   PclKdTree = 1,  ///< pcl::KdTreeFLANN radius search
+  /// The voxel hash itself (default: measured fastest): blocks of 8³ voxels with an occupancy
+  /// bit per voxel, queried row by row over the ball's integer stencil. Needs the points to be
+  /// distinct voxel centres (as analysis targets are) and a radius of at most 8 voxels; falls
+  /// back to VoxelGrid otherwise.
+  VoxelLattice = 2,
 };
 
 struct DbscanParams {
@@ -45,7 +50,27 @@ struct DbscanParams {
   /// normals, ties by index) rather than input order. Off by default: on recon priors it split
   /// facades into more clusters (measured on the block scene, tests/cluster).
   bool seed_by_flatness = false;
-  NeighbourIndex index = NeighbourIndex::VoxelGrid;
+  /// Boundary refinement after the merge (off by default): each clustered point whose cosine
+  /// distance to its own cluster's mean normal is at least `reassign_min_cosine` moves to the
+  /// cluster, among those within the radius, whose mean normal is closest (Jacobi passes, so the
+  /// result does not depend on the visiting order). Growth is greedy: a cluster seeded near an
+  /// edge takes voxels of the other side while its mean normal is still settling, and this gives
+  /// them back. Measured on recon priors of the block scene (tests/cluster): without the edge
+  /// split below, purity 0.928 → 0.958 on one prior and 0.936 → 0.940 on another; with the edge
+  /// split, 0.955 → 0.949 on the second (it moves edge voxels back towards diagonal normals).
+  int reassign_passes = 0;
+  double reassign_min_cosine = 0.05;
+  /// Edge clusters (off by default): a cluster whose mean normal is within
+  /// `edge_bisector_max_deg` of the bisector of two bigger adjacent clusters meeting at 60° or
+  /// more is the edge between them (at a building's vertical edge the frontier normals of a
+  /// recon prior point diagonally). Its members go to the side most of their neighbours are on
+  /// (the closer mean normal breaks ties), so two facades are never one cluster. Measured on the
+  /// block scene's prior: facade purity 0.936 → 0.955 (tests/cluster), but the facade sweeps
+  /// then see fewer of their targets (targets_in_view 0.95 → 0.69, tests/sweep): the diagonal
+  /// voxels are beyond θ_t from a facade's sweep.
+  bool split_edge_clusters = false;
+  double edge_bisector_max_deg = 20.0;
+  NeighbourIndex index = NeighbourIndex::VoxelLattice;
 };
 
 /// One cluster C_i.
@@ -63,6 +88,8 @@ struct Clustering {
   std::size_t noise = 0;          ///< points in no cluster (not dense, or dropped)
   std::size_t merged = 0;         ///< small clusters merged into a neighbour
   std::size_t dropped = 0;        ///< small clusters dropped
+  std::size_t reassigned = 0;     ///< points moved by the boundary refinement
+  std::size_t edge_split = 0;     ///< edge clusters split between their two neighbours
   int min_neighbours = 0;         ///< the ε used
   double seconds = 0.0;
   double index_seconds = 0.0;  ///< of which building the neighbour index + queries
