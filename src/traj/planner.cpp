@@ -2,6 +2,8 @@
 #include <sweepmap/traj/planner.hpp>
 
 #include <sweepmap/core/error.hpp>
+#include <sweepmap/traj/grid_search.hpp>
+#include <sweepmap/traj/speed_profile.hpp>
 
 #include <tbb/parallel_for.h>
 
@@ -123,6 +125,57 @@ void check_task(const DroneTask& t) {
 
 }  // namespace
 
+/// The fallback where the kinodynamic search (or its optimised spline) fails: brake to a stop
+/// along the current velocity, follow a lattice A* path, accelerate into the goal along its
+/// velocity; the polyline is timed with the time-optimal profile and smoothed by the optimiser.
+bool grid_fallback(const map::DistanceField& field, const KinoState& start, const KinoState& goal,
+                   const TrajParams& params, TransitResult& result) {
+  const double a_brake = 0.8 * params.a_max_mps2;
+  const double margin = params.astar.clearance_margin_m;
+  auto lead = [&](const KinoState& s, double sign) {
+    const double v = s.v.norm();
+    if (v < 1e-6) return s.p;
+    const Vec3d end = s.p + sign * s.v / v * (v * v / (2.0 * a_brake) + 0.3);
+    return grid_segment_clear(field, s.p, end, start.p, goal.p, params, margin) ? end : s.p;
+  };
+  const Vec3d a = lead(start, 1.0), b = lead(goal, -1.0);
+  GridSearchParams gp;
+  gp.margin_m = margin;
+  gp.search_margin_m = params.astar.search_margin_m;
+  GridPath gpath = grid_search(field, a, b, params, gp);
+  if (!gpath.found) {
+    gp.cell_m = 0.25;  // a finer lattice for tight gaps
+    gpath = grid_search(field, a, b, params, gp);
+  }
+  if (!gpath.found) return false;
+  std::vector<Vec3d> corners;
+  auto push = [&](const Vec3d& p) {
+    if (corners.empty() || (corners.back() - p).norm() > 1e-6) corners.push_back(p);
+  };
+  push(start.p);
+  for (const Vec3d& p : gpath.points) push(p);
+  push(goal.p);
+  // Dense points so the profile sees the corners' curvature and slows down there.
+  std::vector<Vec3d> dense;
+  for (std::size_t i = 0; i + 1 < corners.size(); ++i) {
+    const double len = (corners[i + 1] - corners[i]).norm();
+    const int n = std::max(1, static_cast<int>(std::ceil(len / 0.2)));
+    for (int k = 0; k < n; ++k) dense.push_back(corners[i] + (corners[i + 1] - corners[i]) * k / n);
+  }
+  dense.push_back(corners.back());
+  if (dense.size() < 2) return false;
+  const std::vector<double> cap(dense.size(), 0.9 * params.v_max_mps);
+  const SpeedProfile prof =
+      time_optimal_profile(dense, cap, a_brake, start.v.norm(), goal.v.norm());
+  const double total = prof.duration_s();
+  if (!(total > 0.0)) return false;
+  const int n = std::max(2, static_cast<int>(std::ceil(total / kAstarSampleStep_s)));
+  std::vector<Vec3d> path;
+  for (int k = 0; k <= n; ++k) path.push_back(prof.position_at(total * k / n));
+  result = optimize_transit(field, path, total / n, start, goal, params);
+  return result.feasible && result.collision_free;
+}
+
 TransitPlan plan_transit(const map::DistanceField& field, const KinoState& start,
                          const KinoState& goal, const TrajParams& params) {
   TransitPlan tp;
@@ -153,6 +206,16 @@ TransitPlan plan_transit(const map::DistanceField& field, const KinoState& start
   const double step = guide.duration() / std::max<std::size_t>(1, path.size() - 1);
   tp.result = optimize_transit(field, path, step, start, goal, params);
   tp.ok = tp.search.found && tp.result.feasible && tp.result.collision_free;
+  if (!tp.ok) {
+    TransitResult alt;
+    if (grid_fallback(field, start, goal, params, alt)) {
+      tp.result = std::move(alt);
+      tp.ok = true;
+      tp.used_grid_fallback = true;
+      tp.warning.clear();
+      return tp;
+    }
+  }
   if (tp.search.found && !tp.ok) {
     std::ostringstream os;
     os << "transit " << fmt_vec(start.p) << " → " << fmt_vec(goal.p) << ": ";

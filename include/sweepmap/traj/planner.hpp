@@ -28,7 +28,8 @@ struct TransitPlan {
   TransitResult result;
   KinoPath search;
   bool ok = false;
-  std::string warning;  ///< empty when ok
+  bool used_grid_fallback = false;  ///< the lattice A* (grid_search.hpp) made the guide
+  std::string warning;              ///< empty when ok
 };
 TransitPlan plan_transit(const map::DistanceField& field, const KinoState& start,
                          const KinoState& goal, const TrajParams& params);
