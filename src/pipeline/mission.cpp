@@ -4,11 +4,13 @@
 #include <sweepmap/map/mesh.hpp>
 #include <sweepmap/pipeline/mission.hpp>
 #include <sweepmap/scene/stats.hpp>
+#include <sweepmap/sim/camera.hpp>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 namespace sweepmap {
 namespace {
@@ -36,73 +38,59 @@ bool segment_free(const map::DistanceField& field, const Vec3d& a, const Vec3d& 
   return true;
 }
 
-}  // namespace
-
-recon::Area mission_area(const scene::TriangleMesh& mesh) {
-  const scene::SceneStats stats = scene::compute_stats(mesh);
-  return recon::area_from_bounds(stats.bounds_local, stats.ground_height_m - mesh.origin_m.z());
+/// Appends `b` (times from its own start) to `a`, starting at `start_s` (the drone waits at the
+/// depot until then).
+void append_trajectory(traj::DroneTrajectory& a, const traj::DroneTrajectory& b, double start_s) {
+  const int sweep_offset = static_cast<int>(std::count_if(
+      a.pieces.begin(), a.pieces.end(), [](const traj::Piece& pc) { return pc.sweep >= 0; }));
+  if (!a.samples.empty() && start_s > a.samples.back().t_s + 1e-9) {
+    traj::TrajSample wait = a.samples.back();
+    wait.t_s = start_s;
+    wait.v = wait.a = Vec3d::Zero();
+    wait.sweep = -1;
+    a.samples.push_back(wait);
+  }
+  for (auto pc : b.pieces) {
+    pc.t0_s += start_s;
+    pc.t1_s += start_s;
+    if (pc.sweep >= 0) pc.sweep += sweep_offset;
+    a.pieces.push_back(std::move(pc));
+  }
+  for (auto smp : b.samples) {
+    smp.t_s += start_s;
+    if (smp.sweep >= 0) smp.sweep += sweep_offset;
+    if (!a.samples.empty() && smp.t_s <= a.samples.back().t_s + 1e-9) continue;
+    a.samples.push_back(smp);
+  }
+  a.length_m += b.length_m;
+  a.duration_s = a.samples.empty() ? 0.0 : a.samples.back().t_s;
+  a.ok = a.ok && b.ok;
+  a.warnings.insert(a.warnings.end(), b.warnings.begin(), b.warnings.end());
 }
 
-recon::ReconRunParams recon_run_params(const PipelineParams& p, const scene::TriangleMesh& mesh) {
-  const sim::CameraIntrinsics camera = camera_of(p);
-  recon::ReconRunParams rp;
-  rp.grid.gsd_m = p.gsd_m;
-  rp.grid.camera = camera;
-  if (p.recon_altitude_m != 0.0) rp.grid.altitude_m = p.recon_altitude_m - mesh.origin_m.z();
-  rp.grid.side_overlap = p.recon_side_overlap;
-  rp.grid.front_overlap = p.recon_front_overlap;
-  rp.grid.speed_mps = p.recon_speed_mps;
-  rp.grid.accel_mps2 = p.recon_accel_mps2;
-  rp.grid.safety_margin_m = std::max(5.0, p.safety_radius_m);
-  rp.depth = recon::parse_prior_depth(p.prior_depth);
-  rp.sparse.seed = p.seed;
-  rp.seed = p.seed;
-  rp.follower_lag_s = p.follower_lag_s;
-  rp.tsdf.voxel_size_m = p.voxel_m;
-  rp.tsdf.max_range_m = std::max(100.0, 2.0 * p.gsd_m * camera.fx());
-  return rp;
-}
+/// One planning round on the current map: analysis → clusters → sweeps → VRP → trajectories.
+struct Round {
+  analysis::Analysis analysis;
+  analysis::Targets targets;
+  cluster::Clustering clustering;
+  sweep::SweepSet sweeps;
+  vrp::SweepRouting routing;
+  std::vector<traj::DroneTrajectory> trajs;
+  std::vector<std::string> warnings;
+  std::map<std::string, double> stage_seconds;
+};
 
-PipelineParams resolve_params(PipelineParams p, double extent_m) {
-  validate_params(p);
-  if (p.voxel_m <= 0.0) p.voxel_m = recon::default_voxel_m(extent_m);
-  if (p.safety_radius_m <= 0.0) p.safety_radius_m = std::max(1.5, 4.0 * p.voxel_m);
-  return p;
-}
-
-Mission::Mission(PipelineParams params, bool quiet) : params_(std::move(params)), quiet_(quiet) {
-  validate_params(params_);
-}
-
-MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
-  MissionResult r;
-  const scene::SceneStats stats = scene::compute_stats(world_mesh);
-  if (stats.triangles == 0) throw InputError("the scene has no triangles");
-  r.params = resolve_params(params_, stats.bounds_local.size().head<2>().maxCoeff());
-  const PipelineParams& p = r.params;
+Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const map::Esdf& esdf,
+                 const recon::Area& area, bool quiet) {
+  Round r;
   const sim::CameraIntrinsics camera = camera_of(p);
   const double range_m = p.gsd_m * camera.fx();
-
-  // The simulator's view of the world: only the cameras and the scorer use it.
-  const sim::RayCaster world(world_mesh);
-
-  // ---- Recon and prior map (what an operator knows: the area, the ground, the top).
-  const recon::Area area = mission_area(world_mesh);
-  const recon::ReconRunParams rp = recon_run_params(p, world_mesh);
+  // The prior is coarse: a corner or a thin edge can lie up to about a voxel closer than its
+  // distance field says. Planning keeps this much more than the safety radius, so that the
+  // flown clearance to the true scene stays at least the safety radius.
+  const double plan_radius = p.safety_radius_m + p.plan_inflation_voxels * p.voxel_m;
+  // ---- Analysis, clustering, sweeps: on the map alone.
   auto t0 = Clock::now();
-  {
-    const recon::ReconPlan preview = recon::plan_recon(area, p.drones, rp.grid);
-    std::size_t frames = 0;
-    for (const auto& d : preview.drones) frames += d.captures.size();
-    Progress progress("recon flight + prior map", frames, quiet_);
-    r.recon = recon::run_recon(world, area, p.drones, rp, &progress);
-  }
-  r.recon.map.origin_m = world_mesh.origin_m;
-  r.esdf = std::make_shared<map::Esdf>(r.recon.map);
-  r.stage_seconds["map"] = since(t0);
-
-  // ---- Analysis, clustering, sweeps: on the prior alone.
-  t0 = Clock::now();
   analysis::AnalysisParams ap;
   ap.theta_t_deg = p.theta_t_deg;
   ap.range_m = range_m;
@@ -114,10 +102,10 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
         Vec3d(area.min_xy.x() + border, area.min_xy.y() + border, area.ground_z_m - 1.0);
     ap.region.max = Vec3d(area.max_xy.x() - border, area.max_xy.y() - border, area.top_z_m + 1.0);
   }
-  r.analysis = analysis::analyse(r.recon.map, *r.esdf, ap);
+  r.analysis = analysis::analyse(recon.map, esdf, ap);
   r.targets = analysis::targets_of(r.analysis);
   r.stage_seconds["analysis"] = since(t0);
-  say(quiet_, "[analysis] %.0f targets of %.0f surface voxels\n",
+  say(quiet, "[analysis] %.0f targets of %.0f surface voxels\n",
       static_cast<double>(r.targets.size()), static_cast<double>(r.analysis.surface));
 
   t0 = Clock::now();
@@ -130,11 +118,11 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   sp.gsd_m = p.gsd_m;
   sp.theta_t_deg = p.theta_t_deg;
   // Sweeps keep room to manoeuvre: the trajectory must reach them at speed from any side.
-  sp.safety_radius_m = p.safety_radius_m + 0.5;
-  r.sweeps = sweep::make_sweeps(r.clustering, r.targets.positions, r.targets.normals, p.voxel_m,
-                                *r.esdf, sp);
+  sp.safety_radius_m = plan_radius + 0.5;
+  r.sweeps =
+      sweep::make_sweeps(r.clustering, r.targets.positions, r.targets.normals, p.voxel_m, esdf, sp);
   r.stage_seconds["sweeps"] = since(t0);
-  say(quiet_, "[sweeps] %.0f clusters, %.0f sweeps\n",
+  say(quiet, "[sweeps] %.0f clusters, %.0f sweeps\n",
       static_cast<double>(r.clustering.clusters.size()),
       static_cast<double>(r.sweeps.sweeps.size()));
 
@@ -143,12 +131,12 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   traj::TrajParams tp;
   tp.v_max_mps = p.v_max_mps;
   tp.a_max_mps2 = p.a_max_mps2;
-  tp.safety_radius_m = p.safety_radius_m;
+  tp.safety_radius_m = plan_radius;
   tp.ground_z_m = area.ground_z_m;
   tp.trigger.trigger_hz = p.trigger_hz;
   tp.trigger.front_overlap = p.front_overlap;
   tp.trigger.along_track_fov_deg = p.hfov_deg;
-  const map::DistanceField& field = *r.esdf;
+  const map::DistanceField& field = esdf;
   // A sweep is flown at speed through both entrances, so the drone needs room to run in and to
   // brake beyond each end: an end without that room (known free space at the safety radius,
   // one braking distance long) is pulled inwards; a sweep left shorter than a metre is not
@@ -161,13 +149,13 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
                                     tp.min_sweep_speed_mps);
       const double run = speed * speed / (2.0 * p.a_max_mps2) + 1.0;
       // The search keeps its own margin beyond the safety radius away from the end points.
-      const double margin = p.safety_radius_m + tp.astar.clearance_margin_m;
+      const double margin = plan_radius + tp.astar.clearance_margin_m;
       auto room = [&](const Vec3d& end, const Vec3d& outward) {
         const auto q = field.query(end);
-        return q && q->distance_m >= p.safety_radius_m &&
+        return q && q->distance_m >= plan_radius &&
                segment_free(field, end + outward * 0.5 * run, end + outward * run, margin,
                             p.voxel_m) &&
-               segment_free(field, end, end + outward * run, p.safety_radius_m, p.voxel_m);
+               segment_free(field, end, end + outward * run, plan_radius, p.voxel_m);
       };
       bool ok = s.length_m() > 1e-6;
       while (ok) {
@@ -194,17 +182,18 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
     sweep_speed.push_back(speed);
     vrp_sweeps.push_back({s.entry_m, s.exit_m, s.length_m() / speed});
   }
-  const double top = r.recon.plan.altitude_m;
-  const double clearance = p.safety_radius_m, step = p.voxel_m;
+  const double top = recon.plan.altitude_m;
+  const double clearance = plan_radius, step = p.voxel_m;
   const vrp::TransitCost transit = [&](const Vec3d& a, const Vec3d& b) {
     if (segment_free(field, a, b, clearance, step)) return (b - a).norm() / p.v_max_mps;
     // Over the top (thesis §4.4): climb to the recon altitude, cross, descend.
     const double up = std::max(0.0, top - a.z()), down = std::max(0.0, top - b.z());
     return (up + (b - a).head<2>().norm() + down) / p.v_max_mps;
   };
-  const Vec3d depot = r.recon.plan.depot;
+  const Vec3d depot = recon.plan.depot;
   std::vector<traj::DroneTask> tasks;
-  std::vector<traj::DroneTrajectory> trajs(p.drones);
+  std::vector<traj::DroneTrajectory>& trajs = r.trajs;
+  trajs.assign(p.drones, {});
   double vrp_seconds = 0.0, traj_seconds = 0.0;
   // Route and plan; a sweep the trajectory stage cannot reach safely on the prior is taken out
   // and the remaining sweeps routed again, so the drones stay balanced (up to three rounds).
@@ -252,8 +241,8 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
       }
       tasks.push_back(std::move(task));
     }
-    say(quiet_, "[trajectory] planning %.0f drones (round %.0f)\n",
-        static_cast<double>(busy.size()), round + 1.0);
+    say(quiet, "[trajectory] planning %.0f drones (round %.0f)\n", static_cast<double>(busy.size()),
+        round + 1.0);
     const auto planned = traj::plan_drones(field, busy, tp);
     trajs.assign(p.drones, {});
     for (std::size_t i = 0; i < planned.size(); ++i) trajs[index[i]] = planned[i];
@@ -308,14 +297,162 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   }
   r.stage_seconds["trajectory"] = traj_seconds + since(t0);
 
+  return r;
+}
+
+}  // namespace
+
+recon::Area mission_area(const scene::TriangleMesh& mesh) {
+  const scene::SceneStats stats = scene::compute_stats(mesh);
+  return recon::area_from_bounds(stats.bounds_local, stats.ground_height_m - mesh.origin_m.z());
+}
+
+recon::ReconRunParams recon_run_params(const PipelineParams& p, const scene::TriangleMesh& mesh) {
+  const sim::CameraIntrinsics camera = camera_of(p);
+  recon::ReconRunParams rp;
+  rp.grid.gsd_m = p.gsd_m;
+  rp.grid.camera = camera;
+  if (p.recon_altitude_m != 0.0) rp.grid.altitude_m = p.recon_altitude_m - mesh.origin_m.z();
+  rp.grid.side_overlap = p.recon_side_overlap;
+  rp.grid.front_overlap = p.recon_front_overlap;
+  rp.grid.speed_mps = p.recon_speed_mps;
+  rp.grid.accel_mps2 = p.recon_accel_mps2;
+  rp.grid.safety_margin_m = std::max(5.0, p.safety_radius_m);
+  rp.depth = recon::parse_prior_depth(p.prior_depth);
+  rp.sparse.seed = p.seed;
+  rp.seed = p.seed;
+  rp.follower_lag_s = p.follower_lag_s;
+  rp.tsdf.voxel_size_m = p.voxel_m;
+  rp.tsdf.max_range_m = std::max(100.0, 2.0 * p.gsd_m * camera.fx());
+  return rp;
+}
+
+PipelineParams resolve_params(PipelineParams p, double extent_m) {
+  validate_params(p);
+  if (p.voxel_m <= 0.0) p.voxel_m = recon::default_voxel_m(extent_m);
+  if (p.safety_radius_m <= 0.0) p.safety_radius_m = std::max(1.5, 4.0 * p.voxel_m);
+  return p;
+}
+
+Mission::Mission(PipelineParams params, bool quiet) : params_(std::move(params)), quiet_(quiet) {
+  validate_params(params_);
+}
+
+MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
+  MissionResult r;
+  const scene::SceneStats stats = scene::compute_stats(world_mesh);
+  if (stats.triangles == 0) throw InputError("the scene has no triangles");
+  r.params = resolve_params(params_, stats.bounds_local.size().head<2>().maxCoeff());
+  const PipelineParams& p = r.params;
+  const sim::CameraIntrinsics camera = camera_of(p);
+
+  // The simulator's view of the world: only the cameras and the scorer use it.
+  const sim::RayCaster world(world_mesh);
+
+  // ---- Recon and prior map (what an operator knows: the area, the ground, the top).
+  const recon::Area area = mission_area(world_mesh);
+  const recon::ReconRunParams rp = recon_run_params(p, world_mesh);
+  auto t0 = Clock::now();
+  {
+    const recon::ReconPlan preview = recon::plan_recon(area, p.drones, rp.grid);
+    std::size_t frames = 0;
+    for (const auto& d : preview.drones) frames += d.captures.size();
+    Progress progress("recon flight + prior map", frames, quiet_);
+    r.recon = recon::run_recon(world, area, p.drones, rp, &progress);
+  }
+  r.recon.map.origin_m = world_mesh.origin_m;
+  r.esdf = std::make_shared<map::Esdf>(r.recon.map);
+  r.stage_seconds["map"] = since(t0);
+
+  // ---- Planning rounds. Round 1 plans on the recon's prior. When more rounds are asked for,
+  // every drone's photos of the round are turned into depth the same way as the recon's
+  // (sparse + completed: what a real drone's camera gives) and integrated into the map, which
+  // then shows what is still poorly observed and the free space the drones saw (under
+  // overhangs, between buildings); the next round plans for that, after every drone is back.
+  std::vector<traj::DroneTrajectory> trajs(p.drones);
+  std::vector<std::vector<int>> flown_sweeps(p.drones);  // sweep ids per drone
+  double round_start = 0.0, previous_start = 0.0;
+  for (int round = 0; round < p.sweep_rounds; ++round) {
+    if (round > 0) {
+      t0 = Clock::now();
+      std::size_t frames = 0;
+      for (const auto& t : trajs) frames += t.samples.empty() ? 0 : 1;
+      Progress progress("map update from the round's photos", frames, quiet_);
+      sim::RenderOptions ro;
+      ro.max_range_m = static_cast<float>(rp.tsdf.max_range_m);
+      sim::DepthFrame frame;
+      std::uint64_t frame_id = 0;
+      // Oblique photos see the sky: carving their empty rays down to the ground would sweep
+      // huge volumes. Only the short no-hit range applies to them.
+      const double floor_z = r.recon.map.params().no_hit_floor_z_m;
+      r.recon.map.params().no_hit_floor_z_m = -std::numeric_limits<double>::infinity();
+      for (int d = 0; d < p.drones; ++d) {
+        if (trajs[d].samples.empty()) continue;
+        DronePlan probe;
+        // Only the last round's part of the flight.
+        for (const auto& smp : trajs[d].samples)
+          if (smp.t_s >= previous_start - 1e-9) probe.trajectory.samples.push_back(smp);
+        execute(probe, world, p);
+        for (const auto& c : probe.captures) {
+          sim::render(world, camera, c.pose, frame, ro);
+          const sim::DepthFrame depth = recon::prior_depth(
+              frame, rp.depth, rp.sparse,
+              p.seed * 7919ull + static_cast<std::uint64_t>(round) * 1000003ull + frame_id++);
+          r.recon.map.integrate(depth);
+        }
+        progress.advance();
+      }
+      progress.finish();
+      r.recon.map.params().no_hit_floor_z_m = floor_z;
+      r.esdf = std::make_shared<map::Esdf>(r.recon.map);
+      r.stage_seconds["map"] += since(t0);
+    }
+    say(quiet_, "[round %.0f of %.0f]\n", round + 1.0, static_cast<double>(p.sweep_rounds));
+    Round next = plan_round(p, r.recon, *r.esdf, area, quiet_);
+    for (const auto& [k, v] : next.stage_seconds) r.stage_seconds[k] += v;
+    for (auto& w : next.warnings)
+      r.warnings.push_back("round " + std::to_string(round + 1) + ": " + w);
+    // Sweep ids stay unique across rounds.
+    const int id_offset = static_cast<int>(r.sweeps.sweeps.size());
+    bool any = false;
+    double longest = 0.0;
+    for (int d = 0; d < p.drones; ++d) {
+      const auto& t = next.trajs[d];
+      if (t.samples.empty()) continue;
+      any = true;
+      longest = std::max(longest, t.duration_s);
+      for (const auto& ds : next.routing.drones[d])
+        flown_sweeps[d].push_back(next.sweeps.sweeps[ds.sweep].id + id_offset);
+      append_trajectory(trajs[d], t, round_start);
+    }
+    for (auto s2 : next.sweeps.sweeps) {
+      s2.id += id_offset;
+      r.sweeps.sweeps.push_back(s2);
+    }
+    for (const auto& u : next.sweeps.unplaced) r.sweeps.unplaced.push_back(u);
+    if (round == 0) {
+      r.analysis = std::move(next.analysis);
+      r.targets = std::move(next.targets);
+      r.clustering = std::move(next.clustering);
+      r.routing = next.routing;
+    } else {
+      r.routing.drones_used = std::max(r.routing.drones_used, next.routing.drones_used);
+      r.routing.makespan += next.routing.makespan;
+      r.routing.lower_bound += next.routing.lower_bound;
+    }
+    r.rounds.push_back({round_start, longest, static_cast<int>(next.sweeps.sweeps.size()),
+                        static_cast<int>(next.sweeps.unplaced.size())});
+    if (!any) break;
+    previous_start = round_start;
+    round_start += longest;
+  }
+
   // ---- Execution in the simulator and scoring.
   t0 = Clock::now();
   for (int d = 0; d < p.drones; ++d) {
     DronePlan dp;
     dp.id = d;
-    if (d < static_cast<int>(r.routing.drones.size())) {
-      for (const auto& ds : r.routing.drones[d]) dp.sweeps.push_back(r.sweeps.sweeps[ds.sweep].id);
-    }
+    dp.sweeps = flown_sweeps[d];
     dp.trajectory = std::move(trajs[d]);
     for (const auto& w : dp.trajectory.warnings) {
       r.warnings.push_back("drone " + std::to_string(d) + ": " + w);

@@ -54,6 +54,8 @@ const std::vector<Field>& fields() {
       {"eval.sample_density_per_m2", &P::sample_density_per_m2, 0, 1e4},
       {"eval.fine_voxel_m", &P::fine_voxel_m, 0.02, 2},
       {"eval.fine_tsdf", &P::fine_tsdf},
+      {"plan.sweep_rounds", &P::sweep_rounds, 1, 5},
+      {"plan.inflation_voxels", &P::plan_inflation_voxels, 0, 20},
       {"vrp.iterations", &P::vrp_iterations, 1, 1e9},
       {"vrp.time_limit_s", &P::vrp_time_limit_s, 0.1, 3600},
   };

@@ -34,16 +34,25 @@
 
 namespace sweepmap {
 
+/// One planning round: round 1 plans on the recon's prior, later rounds on the map updated with
+/// the previous rounds' photos.
+struct RoundSummary {
+  double start_s = 0.0;    ///< after the recon
+  double longest_s = 0.0;  ///< the round's longest drone
+  int sweeps = 0, unplaced = 0;
+};
+
 struct MissionResult {
   PipelineParams params;  ///< as resolved (voxel size, safety radius filled in)
   recon::ReconRun recon;
   std::shared_ptr<map::Esdf> esdf;
-  analysis::Analysis analysis;
-  analysis::Targets targets;
-  cluster::Clustering clustering;
-  sweep::SweepSet sweeps;
-  vrp::SweepRouting routing;
-  std::vector<DronePlan> drones;
+  analysis::Analysis analysis;     ///< round 1
+  analysis::Targets targets;       ///< round 1
+  cluster::Clustering clustering;  ///< round 1
+  sweep::SweepSet sweeps;          ///< every round's (ids unique)
+  vrp::SweepRouting routing;       ///< round 1 (makespan and bound summed over rounds)
+  std::vector<DronePlan> drones;   ///< every round's flight, one after the other
+  std::vector<RoundSummary> rounds;
   MissionScores scores;
   double mission_time_s = 0.0;  ///< recon + the longest drone
   double longest_drone_s = 0.0;

@@ -35,6 +35,12 @@ struct PipelineParams {
   double sample_density_per_m2 = 0.0;  ///< scoring samples; 0: one per (voxel / 2)²
   double fine_voxel_m = 0.1;           ///< fine TSDF of the captured views (thesis Table III)
   bool fine_tsdf = true;               ///< build the fine reconstruction and score it
+  /// Planning rounds: 1 plans once on the recon's prior (the thesis); 2 adds a round planned on
+  /// the map updated with round 1's photos (what is still poorly observed, newly seen space).
+  int sweep_rounds = 1;
+  /// Planning keeps safety_radius_m + this × voxel_m from the prior's surfaces: the prior's own
+  /// error (blurred corners, a surface up to a voxel off), so the true clearance holds.
+  double plan_inflation_voxels = 1.5;
   // Global planner
   std::int64_t vrp_iterations = 3000;  ///< search rounds (deterministic for the seed)
   double vrp_time_limit_s = 30.0;      ///< safety cap on the search's wall time
