@@ -41,6 +41,7 @@ Json plan_json(const MissionResult& r, const Vec3d& origin) {
   j["seed"] = r.params.seed;
   j["frame"] = "scene file (after --up and --scale), metres";
   j["depot"] = vec(r.recon.plan.depot + origin);
+  j["recon_time_s"] = r.recon.plan.recon_time_s;
   j["params"] = Json::parse(dump_params_json(r.params));
   j["drones"] = Json::array();
   for (const auto& d : r.drones) {

@@ -4,6 +4,7 @@
 
 #include <sweepmap/core/error.hpp>
 #include <sweepmap/pipeline/mission.hpp>
+#include <sweepmap/pipeline/plan_file.hpp>
 #include <sweepmap/scene/load.hpp>
 
 #include <gtest/gtest.h>
@@ -86,6 +87,16 @@ TEST(Mission, BunkerIsSafeAndBeatsTheRecon) {
     EXPECT_TRUE(std::filesystem::exists(dir / f)) << f;
   }
 
+  // The saved plan re-scores to the same figures (positions are rounded to the millimetre).
+  {
+    const Evaluation ev =
+        evaluate_plan(scene.mesh, read_plan_file(dir / "plan.json", scene.mesh.origin_m));
+    EXPECT_NEAR(ev.scores.coverage, r.scores.coverage, 0.005);
+    EXPECT_NEAR(ev.scores.coverage_recon, r.scores.coverage_recon, 1e-3);
+    EXPECT_NEAR(ev.mission_time_s, r.mission_time_s, 0.01);
+    EXPECT_EQ(ev.scores.collisions, r.scores.collisions);
+  }
+
   // Same inputs and seed: the same plan.
   const MissionResult again = Mission(quick(), true).run(scene.mesh);
   ASSERT_EQ(again.drones.size(), r.drones.size());
@@ -132,6 +143,40 @@ TEST(Cli, PlanRejectsBadInput) {
   const auto dump = test::run_cli("config --dump");
   EXPECT_EQ(dump.exit_code, 0);
   EXPECT_NO_THROW(parse_params_json(dump.output, "dump"));
+}
+
+}  // namespace
+}  // namespace sweepmap
+
+namespace sweepmap {
+namespace {
+
+TEST(Cli, EvaluateRejectsABadPlanNamingTheField) {
+  test::ScratchDir dir;
+  const auto scene = test::data_dir() / "scenes" / "bunker.obj";
+  test::write_file(dir.path() / "plan.json",
+                   R"({"drones": [{"id": 0, "samples": [{"t": 0, "p": [0, 0, 10]},
+                                                         {"t": 1, "p": [0, 0]}]}]})");
+  const auto r =
+      test::run_cli("evaluate " + scene.string() + " " + (dir.path() / "plan.json").string() +
+                    " --out " + (dir.path() / "out").string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("drones[0].samples[1].p"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "out" / "evaluation.json"));
+
+  // A hand-written plan: one drone hovering over the bunker, photos at the trigger rate.
+  test::write_file(dir.path() / "hover.json",
+                   R"({"params": {"voxel_m": 0.4, "eval": {"fine_tsdf": false}},
+                       "drones": [{"samples": [{"t": 0, "p": [0, 0, 25]},
+                                               {"t": 5, "p": [0, 0, 25]}]}]})");
+  const auto ok =
+      test::run_cli("evaluate " + scene.string() + " " + (dir.path() / "hover.json").string() +
+                    " --quiet --out " + (dir.path() / "out").string());
+  ASSERT_EQ(ok.exit_code, 0) << ok.output;
+  const auto j = nlohmann::json::parse(test::read_file(dir.path() / "out" / "evaluation.json"));
+  EXPECT_GT(j["coverage"].get<double>(), 0.05);
+  EXPECT_EQ(j["collisions"].get<int>(), 0);
+  EXPECT_EQ(j["per_drone"][0]["photos"].get<int>(), 6);
 }
 
 }  // namespace
