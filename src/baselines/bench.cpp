@@ -88,7 +88,7 @@ std::vector<BenchRow> bench_scene(const std::string& scene_name, const scene::Tr
 
     // The recon and its prior, shared by every baseline (ours makes the identical one itself).
     recon::ReconRun recon_storage;
-    std::shared_ptr<map::Esdf> esdf;
+    std::shared_ptr<map::Esdf> esdf, plan_esdf;
     const recon::ReconRun* recon = nullptr;
     const analysis::Analysis* shared_analysis = nullptr;
     analysis::Analysis analysis_storage;
@@ -131,6 +131,10 @@ std::vector<BenchRow> bench_scene(const std::string& scene_name, const scene::Tr
       progress.finish();
       recon = &recon_storage;
       esdf = std::make_shared<map::Esdf>(recon_storage.map);
+      // Planning keeps away from unknown space too, as ours does.
+      map::EsdfParams ep;
+      ep.unknown_is_surface = true;
+      plan_esdf = std::make_shared<map::Esdf>(recon_storage.map, ep);
       map_s = since(t0);
     }
     const bool need_analysis =
@@ -146,7 +150,7 @@ std::vector<BenchRow> bench_scene(const std::string& scene_name, const scene::Tr
     in.params = p;
     in.area = area;
     in.recon = recon;
-    in.esdf = esdf.get();
+    in.esdf = plan_esdf.get();
     in.analysis = shared_analysis;
     std::vector<eval::TimedCaptures> recon_photos;
     for (const auto& d : recon->plan.drones) recon_photos.push_back({&d.captures, 0.0});

@@ -96,7 +96,23 @@ Esdf::Esdf(const TsdfMap& tsdf, const EsdfParams& params)
     const auto bid = static_cast<std::uint32_t>(b);
     for (int li = 0; li < kBlockVoxels; ++li) {
       const TsdfVoxel& vox = cb.tsdf[b]->at(li);
-      if (!vox.observed() || std::abs(vox.distance_m) >= band) continue;
+      if (!vox.observed()) continue;
+      if (std::abs(vox.distance_m) >= band) {
+        if (!params.unknown_is_surface || vox.distance_m < 0.f) continue;
+        // A free voxel on the boundary of unknown space: a site on the shared face.
+        const Vec3i l = local_coords(li);
+        for (int k = 0; k < 6; ++k) {
+          Vec3i o = Vec3i::Zero();
+          o[k / 2] = k % 2 == 0 ? -1 : 1;
+          const std::uint32_t nid = cb.neighbour(bid, l.x(), l.y(), l.z(), o.x(), o.y(), o.z());
+          if (nid != kNone && tsdf_voxel(nid).observed()) continue;
+          block_sites[b].emplace_back(
+              bid * kBlockVoxels + li,
+              center(bid * kBlockVoxels + li) + o.cast<float>() * static_cast<float>(0.5 * v));
+          break;
+        }
+        continue;
+      }
       const Vec3i l = local_coords(li);
       const bool negative = vox.distance_m < 0.f;
       bool crossing = vox.distance_m == 0.f;

@@ -38,6 +38,12 @@ bool segment_free(const map::DistanceField& field, const Vec3d& a, const Vec3d& 
   return true;
 }
 
+map::EsdfParams planning_esdf_params() {
+  map::EsdfParams e;
+  e.unknown_is_surface = true;
+  return e;
+}
+
 /// Appends `b` (times from its own start) to `a`, starting at `start_s` (the drone waits at the
 /// depot until then).
 void append_trajectory(traj::DroneTrajectory& a, const traj::DroneTrajectory& b, double start_s) {
@@ -80,8 +86,10 @@ struct Round {
   std::map<std::string, double> stage_seconds;
 };
 
+/// `esdf` serves the analysis (distances to surfaces); `plan_field` the sweeps, the VRP and the
+/// trajectories: it also counts unknown space as a surface, so nothing is planned into it.
 Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const map::Esdf& esdf,
-                 const recon::Area& area, bool quiet) {
+                 const map::Esdf& plan_field, const recon::Area& area, bool quiet) {
   Round r;
   const sim::CameraIntrinsics camera = camera_of(p);
   const double range_m = p.gsd_m * camera.fx();
@@ -119,8 +127,8 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   sp.theta_t_deg = p.theta_t_deg;
   // Sweeps keep room to manoeuvre: the trajectory must reach them at speed from any side.
   sp.safety_radius_m = plan_radius + 0.5;
-  r.sweeps =
-      sweep::make_sweeps(r.clustering, r.targets.positions, r.targets.normals, p.voxel_m, esdf, sp);
+  r.sweeps = sweep::make_sweeps(r.clustering, r.targets.positions, r.targets.normals, p.voxel_m,
+                                plan_field, sp);
   r.stage_seconds["sweeps"] = since(t0);
   say(quiet, "[sweeps] %.0f clusters, %.0f sweeps\n",
       static_cast<double>(r.clustering.clusters.size()),
@@ -136,7 +144,7 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   tp.trigger.trigger_hz = p.trigger_hz;
   tp.trigger.front_overlap = p.front_overlap;
   tp.trigger.along_track_fov_deg = p.hfov_deg;
-  const map::DistanceField& field = esdf;
+  const map::DistanceField& field = plan_field;
   // A sweep is flown at speed through both entrances, so the drone needs room to run in and to
   // brake beyond each end: an end without that room (known free space at the safety radius,
   // one braking distance long) is pulled inwards; a sweep left shorter than a metre is not
@@ -362,6 +370,7 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   }
   r.recon.map.origin_m = world_mesh.origin_m;
   r.esdf = std::make_shared<map::Esdf>(r.recon.map);
+  r.plan_esdf = std::make_shared<map::Esdf>(r.recon.map, planning_esdf_params());
   r.stage_seconds["map"] = since(t0);
 
   // ---- Planning rounds. Round 1 plans on the recon's prior. When more rounds are asked for,
@@ -405,10 +414,11 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
       progress.finish();
       r.recon.map.params().no_hit_floor_z_m = floor_z;
       r.esdf = std::make_shared<map::Esdf>(r.recon.map);
+      r.plan_esdf = std::make_shared<map::Esdf>(r.recon.map, planning_esdf_params());
       r.stage_seconds["map"] += since(t0);
     }
     say(quiet_, "[round %.0f of %.0f]\n", round + 1.0, static_cast<double>(p.sweep_rounds));
-    Round next = plan_round(p, r.recon, *r.esdf, area, quiet_);
+    Round next = plan_round(p, r.recon, *r.esdf, *r.plan_esdf, area, quiet_);
     for (const auto& [k, v] : next.stage_seconds) r.stage_seconds[k] += v;
     for (auto& w : next.warnings)
       r.warnings.push_back("round " + std::to_string(round + 1) + ": " + w);

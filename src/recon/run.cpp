@@ -101,7 +101,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
   if (params.free_above_top && run.plan.altitude_m > area.top_z_m + 1.0) {
     const Vec3d margin(10.0, 10.0, 0.0);
     mark_box_free(run.map, Vec3d(area.min_xy.x(), area.min_xy.y(), area.top_z_m + 1.0) - margin,
-                  Vec3d(area.max_xy.x(), area.max_xy.y(), run.plan.altitude_m + 3.0) + margin);
+                  Vec3d(area.max_xy.x(), area.max_xy.y(), run.plan.altitude_m + 10.0) + margin);
   }
   return run;
 }

@@ -95,6 +95,30 @@ TEST(Esdf, WallDistancesAcrossBlockBorders) {
   EXPECT_GT(n, 500);
 }
 
+TEST(Esdf, UnknownSpaceCanCountAsASurface) {
+  // One view of a far wall: the carved frustum is known, everything beside it unknown. Near the
+  // frustum's side the plain field only knows the wall (far); the planning field also knows
+  // that unknown space begins there.
+  const double v = 0.2;
+  TsdfMap tsdf(params(v));
+  test::integrate_views(tsdf, test::make_wall(10.03, 30.0),
+                        {test::look_from({0, 0, 0}, {1, 0, 0})});
+  EsdfParams ep;
+  ep.unknown_is_surface = true;
+  const Esdf plain(tsdf), planning(tsdf, ep);
+  // The frustum (80° × 55°) at x = 5: half-width 4.2 m in y. A point 0.5 m inside its side.
+  const Vec3d p(5.0, 5.0 * std::tan(deg2rad(40.0)) - 0.5, 0.0);
+  const auto a = plain.query(p), b = planning.query(p);
+  ASSERT_TRUE(a.has_value());
+  ASSERT_TRUE(b.has_value());
+  EXPECT_GT(a->distance_m, 3.0);  // the wall, 5 m away (the horizon is 4 m)
+  EXPECT_LT(b->distance_m, 1.0);
+  EXPECT_GT(b->distance_m, 0.0);
+  // In the middle of the frustum, the wall is still the nearest thing for both.
+  const Vec3d mid(8.0, 0.0, 0.0);
+  EXPECT_NEAR(planning.query(mid)->distance_m, plain.query(mid)->distance_m, 1e-6);
+}
+
 TEST(Esdf, UnknownStaysUnknown) {
   const Esdf esdf(sphere_map());
   // Deep inside the sphere (never observed) and far from every camera.

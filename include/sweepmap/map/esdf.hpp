@@ -38,6 +38,11 @@ struct EsdfParams {
   bool full_neighbourhood = false;
   /// Let the front cross unobserved voxels of allocated blocks (bridges small gaps; slower).
   bool through_unknown = false;
+  /// Also count the boundary of unobserved space as a surface: an observed free voxel next to an
+  /// unobserved one (or a never-allocated block) is a site at their shared face. Distances then
+  /// say how far the nearest surface *or unknown space* is — what a planner that must not fly
+  /// into the unknown needs (a facade the prior never resolved still stops it).
+  bool unknown_is_surface = false;
 };
 
 /// What building the ESDF did.

@@ -45,7 +45,9 @@ struct RoundSummary {
 struct MissionResult {
   PipelineParams params;  ///< as resolved (voxel size, safety radius filled in)
   recon::ReconRun recon;
-  std::shared_ptr<map::Esdf> esdf;
+  std::shared_ptr<map::Esdf> esdf;  ///< distances to the prior's surfaces (analysis)
+  std::shared_ptr<map::Esdf>
+      plan_esdf;                   ///< the same, unknown space counting as a surface (planning)
   analysis::Analysis analysis;     ///< round 1
   analysis::Targets targets;       ///< round 1
   cluster::Clustering clustering;  ///< round 1

@@ -22,7 +22,8 @@ struct ReconRunParams {
   /// free: unobserved voxels there are marked free (0 disables).
   double flown_free_radius_m = 3.0;
   /// The operator states the area's highest point (Area::top_z_m): the unobserved space of the
-  /// area between 1 m above it and 3 m above the recon altitude is free by that statement.
+  /// area (plus 10 m around it) between 1 m above it and 10 m above the recon altitude is free
+  /// by that statement, so the drones have room to cross over the top at the recon altitude.
   bool free_above_top = true;
   /// Photo pixels that saw nothing carve free space down to the stated ground (Area::ground_z_m)
   /// instead of only the TSDF's short no-hit range.
