@@ -12,6 +12,8 @@
 // neighbour index is. Ours runs with TBB on all cores and also pinned to one thread (PCL's
 // RegionGrowing is single-threaded). The summary after the benchmark table gives purity, time and
 // the ratio.
+#include "bench_common.hpp"
+
 #include <sweepmap/analysis/analysis.hpp>
 #include <sweepmap/cluster/dbscan.hpp>
 #include <sweepmap/map/esdf.hpp>
@@ -171,12 +173,6 @@ Score score(const std::vector<std::vector<std::uint32_t>>& clusters,
   return s;
 }
 
-double cpu_now() {
-  timespec t{};
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
-  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
-}
-
 std::map<std::string, Score> g_results;
 
 void record(benchmark::State& state, const std::string& name, Score s, double seconds, double cpu,
@@ -204,9 +200,9 @@ void BM_PerceptionDbscan(benchmark::State& state) {
   std::size_t runs = 0;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
-    const double c0 = cpu_now();
+    const double c0 = bench::cpu_now();
     c = cluster::perception_dbscan(f.targets.positions, f.targets.normals, f.targets.voxel_size_m);
-    cpu += cpu_now() - c0;
+    cpu += bench::cpu_now() - c0;
     wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ++runs;
     benchmark::DoNotOptimize(c.clusters.size());
@@ -234,7 +230,7 @@ void BM_PclRegionGrowing(benchmark::State& state) {
   std::size_t runs = 0;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
-    const double c0 = cpu_now();
+    const double c0 = bench::cpu_now();
     auto tree = std::make_shared<pcl::search::KdTree<pcl::PointXYZ>>();
     pcl::RegionGrowing<pcl::PointXYZ, pcl::Normal> rg;
     rg.setMinClusterSize(40);  // our min_cluster_size
@@ -248,7 +244,7 @@ void BM_PclRegionGrowing(benchmark::State& state) {
     rg.setResidualTestFlag(false);
     out.clear();
     rg.extract(out);
-    cpu += cpu_now() - c0;
+    cpu += bench::cpu_now() - c0;
     wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ++runs;
     benchmark::DoNotOptimize(out.size());

@@ -3,6 +3,8 @@
 // Counters: ms per frame and updated voxels per second (wall), and the same per CPU second.
 // Voxblox's published figure for reference: about 20 ms per 640×480 scan at 0.2 m (fast integrator,
 // one core).
+#include "bench_common.hpp"
+
 #include <sweepmap/map/tsdf.hpp>
 #include <sweepmap/scene/procedural.hpp>
 #include <sweepmap/sim/camera.hpp>
@@ -17,35 +19,8 @@ namespace {
 
 using namespace sweepmap;
 
-struct Frames {
-  std::vector<sim::DepthFrame> frames;
-  Frames() {
-    const scene::TriangleMesh mesh = scene::make_bunker(scene::BunkerParams{});
-    const sim::RayCaster caster(mesh);
-    // A recon-like pattern at 18 m (0.8·R above the ground) plus oblique facade views.
-    for (int i = 0; i < 12; ++i) {
-      sim::CameraPose p;
-      if (i < 6) {
-        p.position_m = Vec3d(-12.0 + 8.0 * (i % 3), i < 3 ? -6.0 : 6.0, 18.0);
-        p.gimbal_pitch_deg = -90.0;
-      } else {
-        const double a = deg2rad(60.0 * (i - 6));
-        p.position_m = Vec3d(-2.0 + 16.0 * std::cos(a), 16.0 * std::sin(a), 8.0);
-        p.body_yaw_deg = rad2deg(a) + 180.0;
-        p.gimbal_pitch_deg = -25.0;
-      }
-      frames.push_back(sim::render(caster, sim::CameraIntrinsics{}, p));
-    }
-  }
-};
-
-const Frames& frames() {
-  static const Frames f;
-  return f;
-}
-
 void BM_IntegrateFrames(benchmark::State& state) {
-  const auto& f = frames().frames;
+  const auto& f = bench::bunker_frames();
   map::TsdfParams params;
   params.voxel_size_m = 0.2;
   params.max_threads = static_cast<int>(state.range(0));

@@ -12,6 +12,8 @@
 // carves the free space along the rays, keeps the observation directions and the best-view
 // layer; "surface only" turns free-space carving off, the closest to what Open3D does. The
 // summary after the table gives ms per frame and the ratios.
+#include "bench_common.hpp"
+
 #include <sweepmap/map/tsdf.hpp>
 #include <sweepmap/scene/procedural.hpp>
 #include <sweepmap/sim/camera.hpp>
@@ -44,39 +46,6 @@ using namespace sweepmap;
 constexpr double kVoxel = 0.2;
 constexpr double kTruncationVoxels = 3.0;
 
-struct Frames {
-  std::vector<sim::DepthFrame> frames;
-  Frames() {
-    const scene::TriangleMesh mesh = scene::make_bunker(scene::BunkerParams{});
-    const sim::RayCaster caster(mesh);
-    // The pattern of map_integrate_bench: nadir at 18 m (0.8·R) plus oblique facade views.
-    for (int i = 0; i < 12; ++i) {
-      sim::CameraPose p;
-      if (i < 6) {
-        p.position_m = Vec3d(-12.0 + 8.0 * (i % 3), i < 3 ? -6.0 : 6.0, 18.0);
-        p.gimbal_pitch_deg = -90.0;
-      } else {
-        const double a = deg2rad(60.0 * (i - 6));
-        p.position_m = Vec3d(-2.0 + 16.0 * std::cos(a), 16.0 * std::sin(a), 8.0);
-        p.body_yaw_deg = rad2deg(a) + 180.0;
-        p.gimbal_pitch_deg = -25.0;
-      }
-      frames.push_back(sim::render(caster, sim::CameraIntrinsics{}, p));
-    }
-  }
-};
-
-const Frames& frames() {
-  static const Frames f;
-  return f;
-}
-
-double cpu_now() {
-  timespec t{};
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
-  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
-}
-
 struct Timing {
   double ms_per_frame = 0.0, cpu_ms_per_frame = 0.0;
 };
@@ -95,7 +64,7 @@ void record(benchmark::State& state, const std::string& name, double wall, doubl
 
 /// Ours: arguments threads (0: all), carve free space (1) or surface band only (0).
 void BM_Sweepmap(benchmark::State& state) {
-  const auto& f = frames().frames;
+  const auto& f = bench::bunker_frames();
   map::TsdfParams params;
   params.voxel_size_m = kVoxel;
   params.truncation_voxels = kTruncationVoxels;
@@ -106,9 +75,9 @@ void BM_Sweepmap(benchmark::State& state) {
   for (auto _ : state) {
     map::TsdfMap map(params);
     const auto t0 = std::chrono::steady_clock::now();
-    const double c0 = cpu_now();
+    const double c0 = bench::cpu_now();
     for (const auto& frame : f) updated += map.integrate(frame).voxels_updated;
-    cpu += cpu_now() - c0;
+    cpu += bench::cpu_now() - c0;
     wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     done += f.size();
     benchmark::DoNotOptimize(map.layer().num_blocks());
@@ -139,7 +108,7 @@ struct Open3dFrames {
   std::vector<Eigen::Matrix4d> extrinsics;
   o3d::camera::PinholeCameraIntrinsic intrinsic;
   Open3dFrames() {
-    const auto& f = frames().frames;
+    const auto& f = bench::bunker_frames();
     const sim::CameraIntrinsics& k = f.front().intrinsics;
     intrinsic = o3d::camera::PinholeCameraIntrinsic(k.width_px, k.height_px, k.fx(), k.fy(),
                                                     k.cx() - 0.5, k.cy() - 0.5);
@@ -176,10 +145,10 @@ void BM_Open3dScalableTsdf(benchmark::State& state) {
         kVoxel, kTruncationVoxels * kVoxel,
         o3d::pipelines::integration::TSDFVolumeColorType::NoColor);
     const auto t0 = std::chrono::steady_clock::now();
-    const double c0 = cpu_now();
+    const double c0 = bench::cpu_now();
     for (std::size_t i = 0; i < o.images.size(); ++i)
       volume.Integrate(o.images[i], o.intrinsic, o.extrinsics[i]);
-    cpu += cpu_now() - c0;
+    cpu += bench::cpu_now() - c0;
     wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     done += o.images.size();
     units = volume.volume_units_.size();
@@ -212,8 +181,8 @@ int main(int argc, char** argv) {
   benchmark::Shutdown();
   const auto o1 = g_results.find("Open3D ScalableTSDFVolume, 1 thread");
   if (o1 == g_results.end()) return 0;
-  std::printf("\n%zu frames 752x480, voxel %.2f m, truncation %.2f m\n", frames().frames.size(),
-              kVoxel, kVoxel * kTruncationVoxels);
+  std::printf("\n%zu frames 752x480, voxel %.2f m, truncation %.2f m\n",
+              bench::bunker_frames().size(), kVoxel, kVoxel * kTruncationVoxels);
   std::printf("%-44s %10s %13s %17s %17s\n", "integrator", "ms/frame", "cpu ms/frame",
               "O3D-1t/this wall", "O3D-1t/this CPU");
   for (const auto& [name, t] : g_results)
