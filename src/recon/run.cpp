@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 namespace sweepmap::recon {
 namespace {
@@ -62,6 +63,40 @@ void mark_box_free(map::TsdfMap& map, const Vec3d& min, const Vec3d& max) {
   }
 }
 
+std::size_t mark_free_above_surfaces(map::TsdfMap& map, const Vec2d& min_xy, const Vec2d& max_xy,
+                                     double floor_z_m, double ceiling_z_m) {
+  if (!(ceiling_z_m > floor_z_m)) return 0;
+  auto& layer = map.layer();
+  const double v = map.voxel_size();
+  const float trunc = static_cast<float>(map.params().truncation_m());
+  const Vec3i lo = layer.voxel_index(Vec3d(min_xy.x(), min_xy.y(), floor_z_m));
+  const Vec3i hi = layer.voxel_index(Vec3d(max_xy.x(), max_xy.y(), ceiling_z_m));
+  std::size_t marked = 0;
+  for (int y = lo.y(); y <= hi.y(); ++y) {
+    for (int x = lo.x(); x <= hi.x(); ++x) {
+      // The highest surface voxel of the column: observed, on or just behind the surface.
+      int top = std::numeric_limits<int>::min();
+      for (int z = hi.z(); z >= lo.z(); --z) {
+        const map::TsdfVoxel* voxel = layer.find_voxel(Vec3i(x, y, z));
+        if (voxel && voxel->observed() && voxel->distance_m < static_cast<float>(v)) {
+          top = z;
+          break;
+        }
+      }
+      if (top == std::numeric_limits<int>::min()) continue;
+      for (int z = top + 2; z <= hi.z(); ++z) {
+        const Vec3i g(x, y, z);
+        auto& voxel = layer.allocate_block(map::block_of_voxel(g)).at(map::local_linear(g));
+        if (voxel.observed()) continue;
+        voxel.distance_m = trunc;
+        voxel.weight = 1.f;
+        ++marked;
+      }
+    }
+  }
+  return marked;
+}
+
 ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
                    const ReconRunParams& params, Progress* progress) {
   ReconRun run{plan_recon(area, drones, params.grid), map::TsdfMap(params.tsdf), 0, 0, 0, 0};
@@ -97,6 +132,11 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
   }
   for (const auto& drone : run.plan.drones) {
     mark_flown_free(run.map, drone.flight, params.flown_free_radius_m);
+  }
+  if (params.free_above_surfaces) {
+    const Vec2d margin(10.0, 10.0);
+    mark_free_above_surfaces(run.map, area.min_xy - margin, area.max_xy + margin,
+                             area.ground_z_m - 1.0, run.plan.altitude_m);
   }
   if (params.free_above_top && run.plan.altitude_m > area.top_z_m + 1.0) {
     const Vec3d margin(10.0, 10.0, 0.0);

@@ -25,6 +25,13 @@ struct ReconRunParams {
   /// area (plus 10 m around it) between 1 m above it and 10 m above the recon altitude is free
   /// by that statement, so the drones have room to cross over the top at the recon altitude.
   bool free_above_top = true;
+  /// The nadir cameras see the top of everything under them, but their frustums do not overlap
+  /// near the recon altitude: the air between frames stays unobserved. When set, the unobserved
+  /// voxels of each map column above the highest surface the recon saw in it (from 2 voxels
+  /// above that surface up to the recon altitude) are free: nothing floats above what a camera
+  /// looking down saw as the top (the 2.5-D assumption of elevation maps). Columns where no
+  /// surface was seen, and the space under overhangs, stay unknown.
+  bool free_above_surfaces = true;
   /// Photo pixels that saw nothing carve free space down to the stated ground (Area::ground_z_m)
   /// instead of only the TSDF's short no-hit range.
   bool carve_no_hit_to_ground = true;
@@ -45,6 +52,13 @@ void mark_flown_free(map::TsdfMap& map, const sim::Flight& flight, double radius
 /// Marks the unobserved voxels of the box [min, max] free (the operator's knowledge that nothing
 /// stands there).
 void mark_box_free(map::TsdfMap& map, const Vec3d& min, const Vec3d& max);
+
+/// Marks free the unobserved voxels of every column of [min_xy, max_xy] from 2 voxels above the
+/// highest surface voxel the map observed in it (|distance| or behind within a voxel) up to
+/// `ceiling_z_m`; a column with no observed surface between `floor_z_m` and the ceiling is left
+/// as it is. Returns the number of voxels marked.
+std::size_t mark_free_above_surfaces(map::TsdfMap& map, const Vec2d& min_xy, const Vec2d& max_xy,
+                                     double floor_z_m, double ceiling_z_m);
 
 /// Runs the recon. The TSDF's best-view range defaults to the grid's R; the map is in the
 /// world's (mesh-local) frame.
