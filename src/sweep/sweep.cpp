@@ -143,11 +143,65 @@ Vec3d rotate(const Vec3d& v, const Vec3d& axis, double deg) {
 
 struct PassResult {
   bool ok = false;
-  Sweep s;
+  std::vector<Sweep> s;  ///< one sweep, or the free pieces of a line that is blocked in places
   std::string reason;
 };
 
-/// Places one pass: centre on the surface, half length, stand-off; rotates when blocked.
+/// The pieces of the line a + t·(b − a), t ∈ [0, 1], whose every sample keeps `clearance` (as
+/// [t0, t1] pairs), each at least `min_len_m` long.
+std::vector<std::pair<double, double>> free_pieces(const Checker& chk, const Vec3d& a,
+                                                   const Vec3d& b, double clearance,
+                                                   double min_len_m) {
+  std::vector<std::pair<double, double>> out;
+  const double len = (b - a).norm();
+  const int n = std::max(1, static_cast<int>(std::ceil(len / chk.step)));
+  int start = -1;
+  auto close = [&](int last) {
+    if (start < 0) return;
+    const double t0 = static_cast<double>(start) / n, t1 = static_cast<double>(last) / n;
+    if ((t1 - t0) * len >= min_len_m) out.emplace_back(t0, t1);
+    start = -1;
+  };
+  for (int i = 0; i <= n; ++i) {
+    const auto q = chk.field.query(a + (b - a) * (static_cast<double>(i) / n));
+    const bool ok = q && q->distance_m >= clearance;
+    if (ok && start < 0) start = i;
+    if (!ok) close(i - 1);
+  }
+  close(n);
+  return out;
+}
+
+/// Fills the sweep fields of a pass flown along [a, b] looking along `view`.
+Sweep make_pass(const Frame& f, const Vec3d& a, const Vec3d& b, const Vec3d& view, double angle,
+                double standoff, double clear) {
+  Sweep s;
+  s.entry_m = a;
+  s.exit_m = b;
+  s.normal = f.n;
+  s.view_dir = view;
+  s.axis = f.l;
+  s.half_length_m = 0.5 * (b - a).norm();
+  s.half_height_m = f.half_h;
+  s.standoff_m = standoff;
+  s.rotation_deg = angle;
+  s.min_clearance_m = clear;
+  const Aim aim = aim_along(view, f.l);
+  s.gimbal_pitch_deg = aim.pitch_deg;
+  s.camera_yaw_deg = aim.yaw_deg;
+  const double body =
+      std::hypot(f.l.x(), f.l.y()) > 0.05 ? rad2deg(std::atan2(f.l.y(), f.l.x())) : aim.yaw_deg;
+  double gy = aim.yaw_deg - body;
+  while (gy > 180.0) gy -= 360.0;
+  while (gy <= -180.0) gy += 360.0;
+  s.gimbal_yaw_deg = gy;
+  return s;
+}
+
+/// Places one pass: centre on the surface, half length, stand-off; rotates when blocked. When
+/// no direction gives a line that is free over its whole length (a ground pass crossing
+/// buildings, a facade pass meeting an awning), the free pieces of the line that keeps the most
+/// free length are flown as separate sweeps.
 PassResult place_pass(const Frame& f, const Vec3d& centre, const std::vector<double>& standoffs,
                       const SweepParams& P, const Checker& chk) {
   PassResult r;
@@ -163,46 +217,54 @@ PassResult place_pass(const Frame& f, const Vec3d& centre, const std::vector<dou
     candidates.push_back({down, a});
   }
   const double half = std::max(f.half_len, P.min_half_length_m);
+  // A piece shorter than this is not worth a sweep's run-in and braking.
+  const double min_piece = std::max(P.min_piece_m, 2.0 * P.min_half_length_m);
   bool segment_ever_free = false;
+  struct Split {
+    double free_len = 0.0;
+    Vec3d view = Vec3d::Zero();
+    double angle = 0.0, standoff = 0.0;
+    std::vector<std::pair<Vec3d, Vec3d>> pieces;
+  } best;
+  // Sight from the line to the surface abreast of it at line parameter s ∈ [−1, 1].
+  auto sight = [&](const Vec3d& mid, double s) {
+    return chk.sight_clear(mid + f.l * (s * f.half_len), centre + f.l * (s * f.half_len),
+                           2.0 * chk.vs);
+  };
   for (const double standoff : standoffs)
     for (const auto& [view, angle] : candidates) {
       const Vec3d mid = centre - view * standoff;
       const Vec3d a = mid - f.l * half, b = mid + f.l * half;
       const double clear = chk.segment_clearance(a, b);
-      if (clear < P.safety_radius_m) continue;
-      segment_ever_free = true;
-      bool sight = true;
-      for (const double t : {-1.0, 0.0, 1.0}) {
-        const Vec3d cam = mid + f.l * (t * f.half_len);
-        if (!chk.sight_clear(cam, centre + f.l * (t * f.half_len), 2.0 * chk.vs)) {
-          sight = false;
-          break;
+      if (clear < P.safety_radius_m) {
+        if (!P.split_blocked_passes || f.half_len <= 0.0) continue;
+        Split cand;
+        cand.view = view;
+        cand.angle = angle;
+        cand.standoff = standoff;
+        for (const auto& [t0, t1] : free_pieces(chk, a, b, P.safety_radius_m, min_piece)) {
+          // Sight at both ends and the middle of the piece, mapped to the line's parameter.
+          const double s0 = 2.0 * t0 - 1.0, s1 = 2.0 * t1 - 1.0;
+          if (!sight(mid, s0) || !sight(mid, 0.5 * (s0 + s1)) || !sight(mid, s1)) continue;
+          cand.pieces.emplace_back(a + (b - a) * t0, a + (b - a) * t1);
+          cand.free_len += (t1 - t0) * (b - a).norm();
         }
+        if (cand.free_len > best.free_len + 1e-9) best = std::move(cand);
+        continue;
       }
-      if (!sight) continue;
-      Sweep& s = r.s;
-      s.entry_m = a;
-      s.exit_m = b;
-      s.normal = f.n;
-      s.view_dir = view;
-      s.axis = f.l;
-      s.half_length_m = half;
-      s.half_height_m = f.half_h;
-      s.standoff_m = standoff;
-      s.rotation_deg = angle;
-      s.min_clearance_m = clear;
-      const Aim aim = aim_along(view, f.l);
-      s.gimbal_pitch_deg = aim.pitch_deg;
-      s.camera_yaw_deg = aim.yaw_deg;
-      const double body =
-          std::hypot(f.l.x(), f.l.y()) > 0.05 ? rad2deg(std::atan2(f.l.y(), f.l.x())) : aim.yaw_deg;
-      double gy = aim.yaw_deg - body;
-      while (gy > 180.0) gy -= 360.0;
-      while (gy <= -180.0) gy += 360.0;
-      s.gimbal_yaw_deg = gy;
+      segment_ever_free = true;
+      if (!sight(mid, -1.0) || !sight(mid, 0.0) || !sight(mid, 1.0)) continue;
+      r.s.push_back(make_pass(f, a, b, view, angle, standoff, clear));
       r.ok = true;
       return r;
     }
+  if (!best.pieces.empty()) {
+    for (const auto& [a, b] : best.pieces)
+      r.s.push_back(
+          make_pass(f, a, b, best.view, best.angle, best.standoff, chk.segment_clearance(a, b)));
+    r.ok = true;
+    return r;
+  }
   r.reason = segment_ever_free ? "line of sight blocked for every observation direction tried"
                                : "segment within the safety radius (or in unknown space) for "
                                  "every observation direction tried";
@@ -283,15 +345,33 @@ ClusterSweeps sweeps_of(const cluster::Cluster& c, std::span<const Vec3d> p, dou
       out.unplaced.push_back({c.id, i, r.reason});
       continue;
     }
-    Sweep& s = r.s;
-    s.cluster = c.id;
-    s.pass = i;
-    s.passes = passes;
-    s.centroid_m = f.centre + f.h * offsets[i];
-    s.targets = share[i].size();
-    s.targets_in_view = in_view_fraction(s, share[i], p, P, chk);
-    out.seen_targets += static_cast<std::size_t>(std::lround(s.targets_in_view * s.targets));
-    out.sweeps.push_back(s);
+    // Members to pieces: the nearest piece along l.
+    std::vector<std::vector<std::uint32_t>> piece_share(r.s.size());
+    for (const auto m : share[i]) {
+      std::size_t nearest = 0;
+      double gap_best = std::numeric_limits<double>::infinity();
+      for (std::size_t j = 0; j < r.s.size(); ++j) {
+        const Vec3d mid = 0.5 * (r.s[j].entry_m + r.s[j].exit_m);
+        const double gap = std::max(0.0, std::abs(f.l.dot(p[m] - mid)) - r.s[j].half_length_m);
+        if (gap < gap_best) {
+          gap_best = gap;
+          nearest = j;
+        }
+      }
+      piece_share[nearest].push_back(m);
+    }
+    for (std::size_t j = 0; j < r.s.size(); ++j) {
+      Sweep& s = r.s[j];
+      s.cluster = c.id;
+      s.pass = i;
+      s.passes = passes;
+      const Vec3d mid = 0.5 * (s.entry_m + s.exit_m);
+      s.centroid_m = f.centre + f.h * offsets[i] + f.l * f.l.dot(mid - f.centre);
+      s.targets = piece_share[j].size();
+      s.targets_in_view = in_view_fraction(s, piece_share[j], p, P, chk);
+      out.seen_targets += static_cast<std::size_t>(std::lround(s.targets_in_view * s.targets));
+      out.sweeps.push_back(s);
+    }
   }
   return out;
 }

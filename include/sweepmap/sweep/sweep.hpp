@@ -33,8 +33,12 @@ struct SweepParams {
   double max_rotation_deg = 40.0;  ///< ... up to this (beyond θ_t the views would not count)
   double theta_t_deg = 45.0;       ///< incidence limit for the in-view check
   double min_half_length_m = 1.0;  ///< shorter sweeps are stretched to this half length
-  double sample_step_m = 0.0;      ///< ESDF checks every this along lines; ≤ 0: voxel size
-  double speed_mps = 0.0;          ///< written into traj::Sweep (≤ 0: the trajectory stage picks)
+  /// A pass whose line is blocked in places (whatever the direction) is flown as its free
+  /// pieces, each at least `min_piece_m` long, instead of being given up.
+  bool split_blocked_passes = true;
+  double min_piece_m = 3.0;
+  double sample_step_m = 0.0;  ///< ESDF checks every this along lines; ≤ 0: voxel size
+  double speed_mps = 0.0;      ///< written into traj::Sweep (≤ 0: the trajectory stage picks)
   /// Use the plane fitted to the cluster's positions as its normal when that plane is flat
   /// (smallest spread < 0.25 × the middle one) and within `plane_fit_max_deg` of the mean
   /// normal; else the mean normal n_c.
