@@ -369,10 +369,54 @@ ClusterSweeps sweeps_of(const cluster::Cluster& c, std::span<const Vec3d> p, dou
       s.centroid_m = f.centre + f.h * offsets[i] + f.l * f.l.dot(mid - f.centre);
       s.targets = piece_share[j].size();
       s.targets_in_view = in_view_fraction(s, piece_share[j], p, P, chk);
-      out.seen_targets += static_cast<std::size_t>(std::lround(s.targets_in_view * s.targets));
+      if (s.targets_in_view < P.min_in_view) {
+        out.unplaced.push_back({c.id, i, "too few of its targets in view from the line"});
+        continue;
+      }
       out.sweeps.push_back(s);
     }
   }
+  // Passes that found their free line in the same place (rotated towards the same street) are
+  // flown once: a pass whose line runs within a few metres of a kept one's, looking the same
+  // way, is dropped (the one seeing more targets is kept).
+  std::vector<std::size_t> order(out.sweeps.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  auto seen = [&](const Sweep& s) { return s.targets_in_view * static_cast<double>(s.targets); };
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return seen(out.sweeps[a]) > seen(out.sweeps[b]);
+  });
+  auto point_to_segment = [](const Vec3d& q, const Vec3d& a, const Vec3d& b) {
+    const Vec3d d = b - a;
+    const double t =
+        d.squaredNorm() > 0.0 ? std::clamp((q - a).dot(d) / d.squaredNorm(), 0.0, 1.0) : 0.0;
+    return (a + t * d - q).norm();
+  };
+  std::vector<Sweep> kept;
+  for (const std::size_t i : order) {
+    const Sweep& s = out.sweeps[i];
+    bool duplicate = false;
+    for (const Sweep& o : kept) {
+      const double near =
+          std::max(P.duplicate_distance_m, 0.25 * std::min(s.standoff_m, o.standoff_m));
+      if (s.view_dir.dot(o.view_dir) < std::cos(deg2rad(15.0))) continue;
+      if (point_to_segment(s.entry_m, o.entry_m, o.exit_m) < near &&
+          point_to_segment(s.exit_m, o.entry_m, o.exit_m) < near) {
+        duplicate = true;
+        break;
+      }
+    }
+    if (duplicate) {
+      out.unplaced.push_back({c.id, s.pass, "flown by another pass of its cluster"});
+      continue;
+    }
+    kept.push_back(s);
+  }
+  std::sort(kept.begin(), kept.end(), [](const Sweep& a, const Sweep& b) {
+    return a.pass != b.pass ? a.pass < b.pass : a.entry_m.dot(a.axis) < b.entry_m.dot(b.axis);
+  });
+  out.sweeps = std::move(kept);
+  for (const Sweep& s : out.sweeps)
+    out.seen_targets += static_cast<std::size_t>(std::lround(s.targets_in_view * s.targets));
   return out;
 }
 

@@ -37,6 +37,11 @@ struct SweepParams {
   /// pieces, each at least `min_piece_m` long, instead of being given up.
   bool split_blocked_passes = true;
   double min_piece_m = 3.0;
+  /// A sweep that sees less than this fraction of its targets from its line is not flown.
+  double min_in_view = 0.0;
+  /// Two passes of a cluster whose lines run within max(this, ¼ stand-off) of each other,
+  /// looking the same way (within 15°), are flown once.
+  double duplicate_distance_m = 2.0;
   double sample_step_m = 0.0;  ///< ESDF checks every this along lines; ≤ 0: voxel size
   double speed_mps = 0.0;      ///< written into traj::Sweep (≤ 0: the trajectory stage picks)
   /// Use the plane fitted to the cluster's positions as its normal when that plane is flat
