@@ -1,6 +1,7 @@
 // sweepmap plan SCENE [--drones K] [--voxel V] [--gsd M] [--config F] [--out DIR] [--seed N]:
 // the whole mission in simulation, scored.
 #include "command.hpp"
+#include "geo_args.hpp"
 
 #include <sweepmap/core/error.hpp>
 #include <sweepmap/io/atomic_file.hpp>
@@ -13,7 +14,7 @@ namespace {
 
 struct PlanArgs {
   SceneArgs scene;
-  std::string config, out = "out";
+  std::string config, out = "out", geo, geo_at = "0,0,0";
   int drones = 0;
   double voxel = -1.0, gsd = -1.0;
   long long seed = -1;
@@ -30,12 +31,13 @@ int run_plan(const PlanArgs& a, const GlobalOptions& global) {
   if (a.seed >= 0) p.seed = static_cast<std::uint64_t>(a.seed);
   if (a.no_fine) p.fine_tsdf = false;
   validate_params(p);
+  const std::optional<io::GeoOrigin> geo = parse_geo_flags(a.geo, a.geo_at);
   const auto loaded = scene::load_scene(a.scene.path, a.scene.options());
   io::ensure_output_dir(a.out);
   const Mission mission(p, global.quiet);
   const MissionResult r = mission.run(loaded.mesh);
   const sim::RayCaster world(loaded.mesh);
-  write_outputs(r, loaded.mesh, world, a.out, a.scene.path);
+  write_outputs(r, loaded.mesh, world, a.out, a.scene.path, geo);
   if (!global.quiet) {
     std::printf(
         "coverage %.1f %% (recon alone %.1f %%), mission %.1f s (recon %.1f s), %d of %d "
@@ -62,6 +64,11 @@ const Registrar reg{
        cmd->add_option("--out", a->out, "output directory")->capture_default_str();
        cmd->add_option("--seed", a->seed, "random seed (default 1)");
        cmd->add_flag("--no-fine", a->no_fine, "skip the fine-TSDF reconstruction score (faster)");
+       cmd->add_option("--geo", a->geo,
+                       "LAT,LON,ALT (WGS-84 degrees, metres) of the scene frame's origin (or of "
+                       "--geo-at): also write QGroundControl .plan files and mission.kml");
+       cmd->add_option("--geo-at", a->geo_at, "X,Y,Z: the scene-frame point --geo gives")
+           ->capture_default_str();
        return std::function<int()>([a, &global] { return run_plan(*a, global); });
      }}};
 

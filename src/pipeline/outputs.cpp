@@ -58,7 +58,8 @@ Json plan_json(const MissionResult& r, const Vec3d& origin) {
                          {"v", vec(s.v)},
                          {"yaw_deg", r3(s.yaw_deg)},
                          {"gimbal_pitch_deg", r3(s.gimbal_pitch_deg)},
-                         {"gimbal_yaw_deg", r3(s.gimbal_yaw_deg)}});
+                         {"gimbal_yaw_deg", r3(s.gimbal_yaw_deg)},
+                         {"sweep", s.sweep}});
     }
     dj["samples"] = std::move(samples);
     Json caps = Json::array();
@@ -222,7 +223,7 @@ void write_sweeps_ply(const fs::path& path, const MissionResult& r, const Vec3d&
 
 void write_outputs(const MissionResult& r, const scene::TriangleMesh& world,
                    const sim::RayCaster& world_caster, const fs::path& dir,
-                   const std::string& scene_name) {
+                   const std::string& scene_name, const std::optional<io::GeoOrigin>& geo) {
   io::ensure_output_dir(dir);
   const Vec3d origin = world.origin_m;
   io::write_text_file(dir / "plan.json", plan_json(r, origin).dump(1) + "\n");
@@ -311,6 +312,18 @@ void write_outputs(const MissionResult& r, const scene::TriangleMesh& world,
     }
     io::write_ply(dir / "coverage.ply", cov);
     analysis::write_analysis_ply(dir / "analysis.ply", r.analysis, origin);
+  }
+  // Mission exports: what a real drone or a viewer reads (sweepmap export makes them again from
+  // plan.json, with other options).
+  {
+    std::vector<io::ExportDrone> exports;
+    for (const auto& d : r.drones)
+      exports.push_back(io::make_export_drone(d.id, d.trajectory.samples, d.captures, origin));
+    io::ExportOptions eo;
+    eo.geo = geo;
+    eo.qgc = eo.kml = geo.has_value();
+    eo.qgc_params.default_capture_interval_s = 1.0 / r.params.trigger_hz;
+    io::write_mission_exports(exports, dir / "mission", eo);
   }
 }
 

@@ -106,6 +106,7 @@ PlanFile read_plan_file(const std::filesystem::path& path, const Vec3d& origin) 
       s.yaw_deg = rd.number_or(sj, "yaw_deg", 0.0, fs);
       s.gimbal_pitch_deg = rd.number_or(sj, "gimbal_pitch_deg", -90.0, fs);  // nadir
       s.gimbal_yaw_deg = rd.number_or(sj, "gimbal_yaw_deg", 0.0, fs);
+      s.sweep = static_cast<int>(rd.number_or(sj, "sweep", -1.0, fs));  // −1: transit / unknown
       if (!dp.trajectory.samples.empty() && s.t_s <= dp.trajectory.samples.back().t_s) {
         rd.fail(fs + ".t", "times must increase from sample to sample");
       }

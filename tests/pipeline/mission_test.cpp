@@ -2,6 +2,7 @@
 // and its files carry the fields of DESIGN §3. Also the config file's error handling.
 #include "test_util.hpp"
 
+#include <algorithm>
 #include <sweepmap/core/error.hpp>
 #include <sweepmap/pipeline/mission.hpp>
 #include <sweepmap/pipeline/plan_file.hpp>
@@ -85,6 +86,28 @@ TEST(Mission, BunkerIsSafeAndBeatsTheRecon) {
   for (const char* f : {"report.md", "top_view.png", "coverage_map.png", "speed.png",
                         "clusters.ply", "sweeps.ply", "coverage.ply", "analysis.ply"}) {
     EXPECT_TRUE(std::filesystem::exists(dir / f)) << f;
+  }
+  // Mission exports: CSVs always (one row per sample), QGC plans only with a geo origin.
+  for (const auto& d : r.drones) {
+    const auto csv = test::read_file(dir.path() / "mission" /
+                                     ("drone_" + std::to_string(d.id) + "_trajectory.csv"));
+    EXPECT_EQ(static_cast<std::size_t>(std::count(csv.begin(), csv.end(), '\n')),
+              d.trajectory.samples.size() + 1);
+    EXPECT_FALSE(std::filesystem::exists(dir.path() / "mission" /
+                                         ("drone_" + std::to_string(d.id) + ".plan")));
+  }
+  {
+    ScratchDir geo_dir;
+    write_outputs(r, scene.mesh, world, geo_dir.path(), "bunker",
+                  io::GeoOrigin{47.3977, 8.5456, 488.0, Vec3d::Zero()});
+    for (const auto& d : r.drones) {
+      if (d.trajectory.samples.empty()) continue;
+      const auto qgc = nlohmann::json::parse(test::read_file(
+          geo_dir.path() / "mission" / ("drone_" + std::to_string(d.id) + ".plan")));
+      EXPECT_EQ(qgc["fileType"], "Plan");
+      EXPECT_GT(qgc["mission"]["items"].size(), 3u);
+    }
+    EXPECT_TRUE(std::filesystem::exists(geo_dir.path() / "mission" / "mission.kml"));
   }
 
   // The saved plan re-scores to the same figures (positions are rounded to the millimetre).

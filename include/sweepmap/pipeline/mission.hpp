@@ -17,6 +17,7 @@
 #include <sweepmap/eval/coverage.hpp>
 #include <sweepmap/eval/prior_quality.hpp>
 #include <sweepmap/eval/trajectory_audit.hpp>
+#include <sweepmap/io/mission_export.hpp>
 #include <sweepmap/map/esdf.hpp>
 #include <sweepmap/pipeline/execution.hpp>
 #include <sweepmap/pipeline/params.hpp>
@@ -29,6 +30,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -86,10 +88,13 @@ recon::Area mission_area(const scene::TriangleMesh& mesh);
 recon::ReconRunParams recon_run_params(const PipelineParams& params,
                                        const scene::TriangleMesh& mesh);
 
-/// Writes plan.json, report.json, report.md, PNG plots and PLY files into `dir` (positions in
-/// the scene file's frame: local + mesh.origin_m). Every file is written atomically.
+/// Writes plan.json, report.json, report.md, PNG plots, PLY files and the mission exports
+/// (`mission/`: per-drone trajectory and photo CSVs; with `geo` also QGroundControl .plan files
+/// and mission.kml) into `dir` (positions in the scene file's frame: local + mesh.origin_m).
+/// Every file is written atomically.
 void write_outputs(const MissionResult& result, const scene::TriangleMesh& world,
                    const sim::RayCaster& world_caster, const std::filesystem::path& dir,
-                   const std::string& scene_name);
+                   const std::string& scene_name,
+                   const std::optional<io::GeoOrigin>& geo = std::nullopt);
 
 }  // namespace sweepmap

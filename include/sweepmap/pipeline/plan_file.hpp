@@ -8,7 +8,7 @@
 ///      "recon_time_s": 19.0,                             optional (0)
 ///      "recon_captures": [{"t", "p": [x,y,z], "yaw_deg", "pitch_deg"}, ...],   optional
 ///      "drones": [{"id", "samples": [{"t", "p", "v"?, "yaw_deg"?, "gimbal_pitch_deg"?,
-///                                     "gimbal_yaw_deg"?}, ...],
+///                                     "gimbal_yaw_deg"?, "sweep"?}, ...],
 ///                  "captures": [...]?}, ...]}
 ///
 /// Positions are in the scene file's frame. A drone without "captures" photographs at the
