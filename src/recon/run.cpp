@@ -83,8 +83,21 @@ std::size_t mark_free_above_surfaces(map::TsdfMap& map, const Vec2d& min_xy, con
           break;
         }
       }
-      if (top == std::numeric_limits<int>::min()) continue;
-      for (int z = top + 2; z <= hi.z(); ++z) {
+      int from = top + 2;
+      if (top == std::numeric_limits<int>::min()) {
+        // No surface seen in the column (beyond the scene's edge, or where the photos saw only
+        // air): above the lowest free voxel seen in it, nothing stands either.
+        from = std::numeric_limits<int>::min();
+        for (int z = lo.z(); z <= hi.z(); ++z) {
+          const map::TsdfVoxel* voxel = layer.find_voxel(Vec3i(x, y, z));
+          if (voxel && voxel->observed()) {
+            from = z + 1;
+            break;
+          }
+        }
+        if (from == std::numeric_limits<int>::min()) continue;
+      }
+      for (int z = from; z <= hi.z(); ++z) {
         const Vec3i g(x, y, z);
         auto& voxel = layer.allocate_block(map::block_of_voxel(g)).at(map::local_linear(g));
         if (voxel.observed()) continue;
