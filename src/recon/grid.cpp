@@ -113,16 +113,21 @@ ReconPlan plan_recon(const Area& area, int drones, const ReconParams& p) {
   const Vec2d ext = area.max_xy - area.min_xy;
   plan.lanes_along_x = ext.x() >= ext.y();
   const int u = plan.lanes_along_x ? 0 : 1, w = 1 - u;
-  const double width = ext[w], spacing = plan.footprint_across_m * (1.0 - p.side_overlap);
-  int n = 1;
-  if (width > plan.footprint_across_m) {
-    n = static_cast<int>(std::ceil((width - plan.footprint_across_m) / spacing - 1e-9)) + 1;
+  plan.resolved_across_m = plan.footprint_across_m;
+  if (plan.range_m > h) {
+    const double half =
+        std::min({0.5 * plan.footprint_across_m, std::sqrt(plan.range_m * plan.range_m - h * h),
+                  h * std::tan(deg2rad(p.theta_t_deg))});
+    plan.resolved_across_m = 2.0 * half;
   }
-  plan.lane_spacing_m = n > 1 ? (width - plan.footprint_across_m) / (n - 1) : 0.0;
+  const double fp = p.lanes_for_resolution ? plan.resolved_across_m : plan.footprint_across_m;
+  const double width = ext[w], spacing = fp * (1.0 - p.side_overlap);
+  int n = 1;
+  if (width > fp) n = static_cast<int>(std::ceil((width - fp) / spacing - 1e-9)) + 1;
+  plan.lane_spacing_m = n > 1 ? (width - fp) / (n - 1) : 0.0;
   for (int i = 0; i < n; ++i) {
-    const double wc = n > 1
-                          ? area.min_xy[w] + 0.5 * plan.footprint_across_m + i * plan.lane_spacing_m
-                          : area.min_xy[w] + 0.5 * width;
+    const double wc =
+        n > 1 ? area.min_xy[w] + 0.5 * fp + i * plan.lane_spacing_m : area.min_xy[w] + 0.5 * width;
     Vec3d a, b;
     a[u] = area.min_xy[u];
     b[u] = area.max_xy[u];

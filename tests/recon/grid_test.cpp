@@ -40,6 +40,32 @@ TEST(ReconGrid, AltitudeSpacingAndOrientation) {
   EXPECT_FALSE(plan_recon(tall, 1, p).lanes_along_x);
 }
 
+TEST(ReconGrid, LanesSeeTheWholeGroundAtResolutionWhenLowEnough) {
+  // 40 m × 40 m at 18 m: the image is 30 m wide on the ground, but only ±13.4 m of it lies
+  // within R = 22.4 m; the lanes are spaced so every ground point is within that of a lane.
+  Area area;
+  area.min_xy = Vec2d(-20, -20);
+  area.max_xy = Vec2d(20, 20);
+  area.ground_z_m = 0.0;
+  area.top_z_m = 5.0;
+  ReconParams p;
+  p.altitude_m = 18.0;
+  const ReconPlan plan = plan_recon(area, 1, p);
+  const double reach = std::sqrt(plan.range_m * plan.range_m - 18.0 * 18.0);
+  EXPECT_NEAR(plan.resolved_across_m, 2.0 * reach, 1e-9);
+  EXPECT_LT(plan.resolved_across_m, plan.footprint_across_m);
+  const int w = plan.lanes_along_x ? 1 : 0;
+  for (double c = -20.0; c <= 20.0; c += 0.5) {
+    double nearest = 1e9;
+    for (const Lane& l : plan.lanes) nearest = std::min(nearest, std::abs(l.start[w] - c));
+    EXPECT_LE(nearest, reach + 1e-9) << c;
+  }
+  // Spaced on the whole image instead, the edges are out of reach.
+  p.lanes_for_resolution = false;
+  const ReconPlan wide = plan_recon(area, 1, p);
+  EXPECT_LT(wide.lanes.size(), plan.lanes.size());
+}
+
 ReconParams stop_and_go() {
   ReconParams p;
   p.max_turn_radius_m = 0.0;

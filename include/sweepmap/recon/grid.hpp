@@ -17,8 +17,13 @@ struct ReconParams {
   double altitude_m = 0.0;       ///< flight altitude (absolute z); ≤ 0: the DESIGN default
   double safety_margin_m = 5.0;  ///< the default altitude clears the highest point by this
   double side_overlap = 0.6;     ///< between neighbouring lanes
-  double front_overlap = 0.7;    ///< between consecutive photos on a lane
-  double speed_mps = 5.0;        ///< recon flies faster than the sweeps
+  /// Lanes are spaced on the part of the footprint where the ground is seen at resolution
+  /// (range ≤ R, incidence below theta_t_deg) rather than on the whole image: the ground at the
+  /// image's edges is farther than R when the altitude is close to R.
+  bool lanes_for_resolution = true;
+  double theta_t_deg = 45.0;
+  double front_overlap = 0.7;  ///< between consecutive photos on a lane
+  double speed_mps = 5.0;      ///< recon flies faster than the sweeps
   double accel_mps2 = 2.0;
   double yaw_rate_dps = 90.0;
   double sample_hz = 20.0;
@@ -80,6 +85,9 @@ struct ReconPlan {
   double altitude_m = 0.0;
   double range_m = 0.0;                                      ///< R = gsd · f, the resolution range
   double footprint_across_m = 0.0, footprint_along_m = 0.0;  ///< on the ground
+  /// Across-track width of the ground seen within R and θ_t (the whole footprint when the
+  /// altitude is above R: then nothing is at resolution and the image width spaces the lanes).
+  double resolved_across_m = 0.0;
   double lane_spacing_m = 0.0, trigger_spacing_m = 0.0;
   /// Radius of the rounded turns (0: stop-and-go). Every flight sample lies within this of the
   /// area (or on the way to the depot).
