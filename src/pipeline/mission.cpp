@@ -378,6 +378,13 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   // (sparse + completed: what a real drone's camera gives) and integrated into the map, which
   // then shows what is still poorly observed and the free space the drones saw (under
   // overhangs, between buildings); the next round plans for that, after every drone is back.
+  if (p.sweep_rounds > 1) {
+    const std::string w =
+        "plan.sweep_rounds > 1 is experimental and not yet safe: later rounds have flown inside "
+        "the safety radius (check min_clearance_m and safety_violations)";
+    r.warnings.push_back(w);
+    if (!quiet_) std::fprintf(stderr, "warning: %s\n", w.c_str());
+  }
   std::vector<traj::DroneTrajectory> trajs(p.drones);
   std::vector<std::vector<int>> flown_sweeps(p.drones);  // sweep ids per drone
   double round_start = 0.0, previous_start = 0.0;

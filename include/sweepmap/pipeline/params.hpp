@@ -37,6 +37,9 @@ struct PipelineParams {
   bool fine_tsdf = true;               ///< build the fine reconstruction and score it
   /// Planning rounds: 1 plans once on the recon's prior (the thesis); 2 adds a round planned on
   /// the map updated with round 1's photos (what is still poorly observed, newly seen space).
+  /// Experimental: more than one round is NOT safe yet — on the bundled city, round 2 flew
+  /// within 0.16 m of facades (792 samples inside the safety radius, with exact depth) — and a
+  /// warning says so when it is used.
   int sweep_rounds = 1;
   /// Planning keeps safety_radius_m + this × voxel_m from the prior's surfaces: the prior's own
   /// error (blurred corners, a surface up to a voxel off), so the true clearance holds.
