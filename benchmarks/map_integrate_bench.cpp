@@ -24,7 +24,6 @@ void BM_IntegrateFrames(benchmark::State& state) {
   map::TsdfParams params;
   params.voxel_size_m = 0.2;
   params.max_threads = static_cast<int>(state.range(0));
-  params.carve_stride_px = static_cast<int>(state.range(1));
   std::size_t updated = 0, frames_done = 0;
   double seconds = 0.0, cpu_seconds = 0.0;
   for (auto _ : state) {
@@ -45,13 +44,12 @@ void BM_IntegrateFrames(benchmark::State& state) {
   state.counters["voxels_per_frame"] =
       static_cast<double>(updated) / static_cast<double>(frames_done);
 }
-// Arguments: TBB threads, carve stride in pixels (0: automatic, the default; 4: dense).
+// Argument: TBB threads (0: all).
 BENCHMARK(BM_IntegrateFrames)
-    ->Args({1, 0})
-    ->Args({2, 0})
-    ->Args({0, 0})
-    ->Args({1, 4})
-    ->ArgNames({"threads", "stride"})
+    ->Arg(1)
+    ->Arg(2)
+    ->Arg(0)
+    ->ArgName("threads")
     ->Unit(benchmark::kMillisecond)
     ->MinTime(2.0);
 

@@ -1,9 +1,14 @@
 // TSDF integration side by side with Open3D's ScalableTSDFVolume (Debian libopen3d-dev, an
 // optional benchmark-only dependency): the same 752×480 depth frames of the bunker scene, the
 // same voxel size (0.2 m) and truncation (3·v_s = 0.6 m), a fresh volume per iteration.
-// Target (issue 3): ≥ 2× faster than Open3D at equal settings.
+// Target (issue 3): ≥ 2× faster than Open3D at equal settings: both at 1 thread, and both at 2.
 //
 //   build/bin/map_open3d_bench
+//
+// Threads: Open3D 0.16 sizes its OpenMP teams by the number of cores unless OMP_NUM_THREADS is
+// set, ignoring omp_set_num_threads(); main() sets the variable so the benchmark's thread count
+// holds (without it "1 thread" ran on every core, spinning in OpenMP barriers). CPU time of the
+// whole process is the fairer figure on a shared machine; wall time is printed beside it.
 // Built as a stub that says it was skipped when Open3D is not installed.
 //
 // What each side does per frame: Open3D touches the 16³ volume units around the back-projected
@@ -33,6 +38,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <ctime>
 #include <limits>
 #include <map>
@@ -62,7 +69,16 @@ void record(benchmark::State& state, const std::string& name, double wall, doubl
   state.SetLabel(name);
 }
 
-/// Ours: arguments threads (0: all), carve free space (1) or surface band only (0).
+std::string threads_name(std::int64_t threads) {
+  return std::to_string(threads) + (threads == 1 ? " thread" : " threads");
+}
+/// "fresh": a new map per iteration (allocation included); "warm": the map already holds the
+/// frames once (no allocation), the steady-state cost of integrating over a known area.
+const char* mode_name(std::int64_t warm) {
+  return warm ? "warm" : "fresh";
+}
+
+/// Ours: arguments threads, carve free space (1) or surface band only (0), warm map (1).
 void BM_Sweepmap(benchmark::State& state) {
   const auto& f = bench::bunker_frames();
   map::TsdfParams params;
@@ -72,8 +88,14 @@ void BM_Sweepmap(benchmark::State& state) {
   params.carve_free_space = state.range(1) != 0;
   double wall = 0.0, cpu = 0.0;
   std::size_t done = 0, updated = 0;
+  const bool warm = state.range(2) != 0;
+  map::TsdfMap warm_map(params);
+  if (warm) {
+    for (const auto& frame : f) warm_map.integrate(frame);
+  }
   for (auto _ : state) {
-    map::TsdfMap map(params);
+    map::TsdfMap fresh_map(warm ? map::TsdfParams{} : params);
+    map::TsdfMap& map = warm ? warm_map : fresh_map;
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = bench::cpu_now();
     for (const auto& frame : f) updated += map.integrate(frame).voxels_updated;
@@ -85,15 +107,12 @@ void BM_Sweepmap(benchmark::State& state) {
   state.counters["voxels_per_frame"] = static_cast<double>(updated) / static_cast<double>(done);
   record(state,
          std::string("sweepmap, ") + (state.range(1) ? "carving" : "surface only") + ", " +
-             (state.range(0) == 1 ? "1 thread" : "all cores"),
+             mode_name(state.range(2)) + ", " + threads_name(state.range(0)),
          wall, cpu, done);
 }
 BENCHMARK(BM_Sweepmap)
-    ->Args({1, 1})
-    ->Args({0, 1})
-    ->Args({1, 0})
-    ->Args({0, 0})
-    ->ArgNames({"threads", "carve"})
+    ->ArgsProduct({{1, 2}, {1, 0}, {0, 1}})
+    ->ArgNames({"threads", "carve", "warm"})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(1.0);
 
@@ -131,7 +150,7 @@ struct Open3dFrames {
   }
 };
 
-/// Argument: OpenMP threads (Open3D's UniformTSDFVolume loops are OpenMP-parallel).
+/// Arguments: OpenMP threads (Open3D's UniformTSDFVolume loops are OpenMP-parallel), warm (1).
 void BM_Open3dScalableTsdf(benchmark::State& state) {
   static const Open3dFrames o;
   const int threads = static_cast<int>(state.range(0));
@@ -140,10 +159,18 @@ void BM_Open3dScalableTsdf(benchmark::State& state) {
 #endif
   double wall = 0.0, cpu = 0.0;
   std::size_t done = 0, units = 0;
+  namespace integration = o3d::pipelines::integration;
+  const bool warm = state.range(1) != 0;
+  integration::ScalableTSDFVolume warm_volume(kVoxel, kTruncationVoxels * kVoxel,
+                                              integration::TSDFVolumeColorType::NoColor);
+  if (warm) {
+    for (std::size_t i = 0; i < o.images.size(); ++i)
+      warm_volume.Integrate(o.images[i], o.intrinsic, o.extrinsics[i]);
+  }
   for (auto _ : state) {
-    o3d::pipelines::integration::ScalableTSDFVolume volume(
-        kVoxel, kTruncationVoxels * kVoxel,
-        o3d::pipelines::integration::TSDFVolumeColorType::NoColor);
+    integration::ScalableTSDFVolume fresh_volume(kVoxel, kTruncationVoxels * kVoxel,
+                                                 integration::TSDFVolumeColorType::NoColor);
+    integration::ScalableTSDFVolume& volume = warm ? warm_volume : fresh_volume;
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = bench::cpu_now();
     for (std::size_t i = 0; i < o.images.size(); ++i)
@@ -157,13 +184,13 @@ void BM_Open3dScalableTsdf(benchmark::State& state) {
   // Voxels Open3D updates per frame are all voxels of the touched units: report the units.
   state.counters["volume_units_16^3"] = static_cast<double>(units);
   record(state,
-         std::string("Open3D ScalableTSDFVolume, ") + (threads == 1 ? "1 thread" : "2 threads"),
+         std::string("Open3D ScalableTSDFVolume, ") + mode_name(state.range(1)) + ", " +
+             threads_name(threads),
          wall, cpu, done);
 }
 BENCHMARK(BM_Open3dScalableTsdf)
-    ->Arg(1)
-    ->Arg(2)
-    ->ArgName("omp_threads")
+    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->ArgNames({"omp_threads", "warm"})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(1.0);
 #endif
@@ -175,19 +202,36 @@ int main(int argc, char** argv) {
   std::printf("skipped: Open3D (libopen3d-dev) not installed\n");
   return 0;
 #endif
+  // Open3D honours omp_set_num_threads() only when OMP_NUM_THREADS is set (see the top).
+  setenv("OMP_NUM_THREADS", "2", 0);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
-  const auto o1 = g_results.find("Open3D ScalableTSDFVolume, 1 thread");
-  if (o1 == g_results.end()) return 0;
-  std::printf("\n%zu frames 752x480, voxel %.2f m, truncation %.2f m\n",
-              bench::bunker_frames().size(), kVoxel, kVoxel * kTruncationVoxels);
-  std::printf("%-44s %10s %13s %17s %17s\n", "integrator", "ms/frame", "cpu ms/frame",
-              "O3D-1t/this wall", "O3D-1t/this CPU");
-  for (const auto& [name, t] : g_results)
-    std::printf("%-44s %10.2f %13.2f %16.2fx %16.2fx\n", name.c_str(), t.ms_per_frame,
-                t.cpu_ms_per_frame, o1->second.ms_per_frame / t.ms_per_frame,
-                o1->second.cpu_ms_per_frame / t.cpu_ms_per_frame);
+  if (g_results.empty()) return 0;
+  std::printf(
+      "\n%zu frames 752x480, voxel %.2f m, truncation %.2f m, same thread count on both sides\n",
+      bench::bunker_frames().size(), kVoxel, kVoxel * kTruncationVoxels);
+  std::printf("%-48s %10s %13s %16s %16s\n", "integrator", "ms/frame", "cpu ms/frame",
+              "Open3D/this wall", "Open3D/this CPU");
+  for (const char* mode : {"fresh", "warm"}) {
+    for (const char* threads : {"1 thread", "2 threads"}) {
+      const std::string tail = std::string(mode) + ", " + threads;
+      const auto o3d = g_results.find("Open3D ScalableTSDFVolume, " + tail);
+      for (const auto& [name, t] : g_results) {
+        if (name.size() < tail.size() ||
+            name.compare(name.size() - tail.size(), std::string::npos, tail) != 0) {
+          continue;
+        }
+        if (o3d == g_results.end()) {
+          std::printf("%-48s %10.2f %13.2f\n", name.c_str(), t.ms_per_frame, t.cpu_ms_per_frame);
+        } else {
+          std::printf("%-48s %10.2f %13.2f %15.2fx %15.2fx\n", name.c_str(), t.ms_per_frame,
+                      t.cpu_ms_per_frame, o3d->second.ms_per_frame / t.ms_per_frame,
+                      o3d->second.cpu_ms_per_frame / t.cpu_ms_per_frame);
+        }
+      }
+    }
+  }
   return 0;
 }

@@ -1,8 +1,7 @@
 #pragma once
-// Private helpers of the map module: grid traversal along a segment and a tiny dedup cache.
+// Private helpers of the map module: grid traversal along a segment, index order.
 #include <sweepmap/core/types.hpp>
 
-#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -48,27 +47,6 @@ void walk_cells(const Vec3d& a, const Vec3d& b, double cell, F&& f) {
     f(c);
   }
 }
-
-/// Remembers the last few indices pushed, to drop the repeats neighbouring rays produce.
-class RecentCache {
- public:
-  /// True when `i` was not among the recent entries (and remembers it).
-  bool insert(const Vec3i& i) {
-    for (int k = 0; k < kSize; ++k) {
-      if (used_[k] && entries_[k] == i) return false;
-    }
-    entries_[next_] = i;
-    used_[next_] = true;
-    next_ = (next_ + 1) % kSize;
-    return true;
-  }
-
- private:
-  static constexpr int kSize = 16;
-  std::array<Vec3i, kSize> entries_{};
-  std::array<bool, kSize> used_{};
-  int next_ = 0;
-};
 
 inline bool index_less(const Vec3i& a, const Vec3i& b) {
   if (a.x() != b.x()) return a.x() < b.x();

@@ -5,19 +5,17 @@
 #include "grid_walk.hpp"
 
 #include <tbb/blocked_range.h>
-#include <tbb/combinable.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
-#include <atomic>
+#include <array>
 #include <cmath>
 #include <map>
 #include <memory>
 #include <mutex>
-#include <numeric>
 #include <string>
 
 namespace sweepmap::map {
@@ -130,13 +128,6 @@ class DepthNormals {
     n /= len;
     return n.dot(point(u, v)) > 0.f ? Vec3f(-n) : n;
   }
-  /// |cos| of the incidence at pixel (u, v): the normal against the pixel's ray; −1 if unknown.
-  float incidence_cosine(int u, int v) const {
-    const Vec3f n = camera_normal(u, v);
-    if (n.isZero()) return -1.f;
-    const Vec3f ray((u + 0.5f - cx_) * inv_fx_, (v + 0.5f - cy_) * inv_fy_, 1.f);
-    return std::abs(n.dot(ray)) / ray.norm();
-  }
 
  private:
   float depth(int u, int v) const { return frame_.depth_m[static_cast<std::size_t>(v) * w_ + u]; }
@@ -190,6 +181,506 @@ std::vector<Vec3f> estimate_depth_normals(const sim::DepthFrame& frame) {
   return normals;
 }
 
+namespace {
+
+/// Everything the projective update of one frame needs, in float and in the camera's terms.
+struct FrameSetup {
+  int w = 0, h = 0;
+  const float* depth = nullptr;
+  float fx = 0.f, fy = 0.f, cx = 0.f, cy = 0.f;
+  Eigen::Matrix3f rot_t;  ///< world → camera
+  Vec3d cam = Vec3d::Zero();
+  float v = 0.f, tau = 0.f, max_range = 0.f, no_hit_range = 0.f, floor_z = 0.f;
+  float band = 0.f, best_range = 0.f, max_weight = 0.f;
+  bool carve = false, floor_on = false, best_view = false, need_cosine = false;
+  bool incidence_weighting = false, dropoff = false, inverse_square = false;
+};
+
+/// Per-pixel z intervals [near, far] (camera z, m) in which voxels projecting to that pixel can
+/// be updated, as min-near / max-far tiles of 8×8 pixels and coarser levels (each 2×2 of the
+/// one below). A box of voxels needs updating only if its z range meets the interval of the
+/// tiles its projection covers: this is the frustum's block selection.
+class ReachTiles {
+ public:
+  static constexpr int kTile = 8;
+
+  /// Per pixel: hits within the max range give [0 (carving) or z − τ, z + τ]; pixels with no hit
+  /// within it give [0, no_hit_reach(rx, ry)] when that is positive (rx, ry: the pixel's ray at
+  /// z = 1). The 1 % margins at the max range keep pixels near it on both sides of the test.
+  template <typename NoHitReach>
+  ReachTiles(const FrameSetup& s, NoHitReach&& no_hit_reach) {
+    const int w = s.w, h = s.h;
+    const float inv_fx = 1.f / s.fx, inv_fy = 1.f / s.fy, tau = s.tau;
+    std::vector<float> rxs(static_cast<std::size_t>(w));
+    for (int u = 0; u < w; ++u) rxs[static_cast<std::size_t>(u)] = (u + 0.5f - s.cx) * inv_fx;
+    const float max2 = s.max_range * s.max_range;
+    const float hit_limit = 1.0201f * max2, miss_limit = 0.9801f * max2;
+    constexpr float inf = std::numeric_limits<float>::infinity();
+    const bool carve = s.carve;
+    const float* depth = s.depth;
+    int tw = (w + kTile - 1) / kTile, th = (h + kTile - 1) / kTile;
+    Level base{tw,
+               th,
+               std::vector<float>(static_cast<std::size_t>(tw) * th),
+               std::vector<float>(static_cast<std::size_t>(tw) * th),
+               std::vector<float>(static_cast<std::size_t>(tw) * th),
+               std::vector<std::uint8_t>(static_cast<std::size_t>(tw) * th)};
+    tbb::parallel_for(tbb::blocked_range<int>(0, th), [&](const tbb::blocked_range<int>& rows) {
+      for (int ty = rows.begin(); ty != rows.end(); ++ty) {
+        const int v0 = ty * kTile, v1 = std::min(h, v0 + kTile);
+        for (int tx = 0; tx < tw; ++tx) {
+          const int u0 = tx * kTile, u1 = std::min(w, u0 + kTile);
+          float lo = inf, hi = -inf, free = inf;
+          bool any_miss = false;
+          for (int v = v0; v < v1; ++v) {
+            const float ry = (v + 0.5f - s.cy) * inv_fy, ry2 = ry * ry + 1.f;
+            const float* row = depth + static_cast<std::size_t>(v) * w + u0;
+            const float* rx_row = rxs.data() + u0;
+            const int n = u1 - u0;
+            for (int i = 0; i < n; ++i) {  // branch-free: vectorised
+              const float z = row[i], rx = rx_row[i];
+              const float range2 = z * z * (rx * rx + ry2);  // +inf when no hit
+              const bool hit = z > 0.f && range2 <= hit_limit;
+              const bool sure_hit = z > 0.f && range2 <= miss_limit;
+              any_miss |= !sure_hit;
+              lo = std::min(lo, hit ? (carve ? 0.f : std::max(0.f, z - tau)) : inf);
+              hi = std::max(hi, hit ? z + tau : -inf);
+              free = std::min(free, hit ? z - tau : inf);
+            }
+          }
+          if (any_miss && s.carve && !s.floor_on) {
+            // Without a floor every ray with no hit carves to the same range.
+            const double reach = no_hit_reach(0.f, 0.f);
+            if (reach > 0.0) {
+              lo = 0.f;
+              hi = std::max(hi, static_cast<float>(reach));
+            }
+          } else if (any_miss && s.carve) {
+            for (int v = v0; v < v1; ++v) {
+              const float ry = (v + 0.5f - s.cy) * inv_fy, ry2 = ry * ry + 1.f;
+              for (int u = u0; u < u1; ++u) {
+                const float z = s.depth[static_cast<std::size_t>(v) * w + u];
+                const float rx = rxs[static_cast<std::size_t>(u)];
+                if (z > 0.f && z * z * (rx * rx + ry2) <= miss_limit) continue;
+                const double reach = no_hit_reach(rx, ry);
+                if (reach > 0.0) {
+                  lo = 0.f;
+                  hi = std::max(hi, static_cast<float>(reach));
+                }
+              }
+            }
+          }
+          base.near_min[static_cast<std::size_t>(ty) * tw + tx] = lo;
+          base.far_max[static_cast<std::size_t>(ty) * tw + tx] = hi;
+          base.free_min[static_cast<std::size_t>(ty) * tw + tx] = s.carve ? free : -inf;
+          base.miss[static_cast<std::size_t>(ty) * tw + tx] = any_miss;
+        }
+      }
+    });
+    levels_.push_back(std::move(base));
+    while (levels_.back().tw > 1 || levels_.back().th > 1) {
+      const Level& below = levels_.back();
+      tw = (below.tw + 1) / 2;
+      th = (below.th + 1) / 2;
+      Level up{tw,
+               th,
+               std::vector<float>(static_cast<std::size_t>(tw) * th,
+                                  std::numeric_limits<float>::infinity()),
+               std::vector<float>(static_cast<std::size_t>(tw) * th,
+                                  -std::numeric_limits<float>::infinity()),
+               std::vector<float>(static_cast<std::size_t>(tw) * th,
+                                  std::numeric_limits<float>::infinity()),
+               std::vector<std::uint8_t>(static_cast<std::size_t>(tw) * th, 0)};
+      for (int y = 0; y < below.th; ++y) {
+        for (int x = 0; x < below.tw; ++x) {
+          const std::size_t i = static_cast<std::size_t>(y) * below.tw + x;
+          const std::size_t j = static_cast<std::size_t>(y / 2) * tw + x / 2;
+          up.near_min[j] = std::min(up.near_min[j], below.near_min[i]);
+          up.far_max[j] = std::max(up.far_max[j], below.far_max[i]);
+          up.free_min[j] = std::min(up.free_min[j], below.free_min[i]);
+          up.miss[j] |= below.miss[i];
+        }
+      }
+      levels_.push_back(std::move(up));
+    }
+  }
+
+  /// The farthest reach of the whole frame (−inf when nothing is updated).
+  float far_max() const { return levels_.back().far_max[0]; }
+
+  /// Min near and max far over the pixel rectangle [u0, u1] × [v0, v1] (inclusive, clipped).
+  /// `free`: the camera z before which the pixels of the rectangle with a hit within the max
+  /// range saw free space (τ before the hit; −inf when not carving); `miss`: whether some pixel
+  /// had no hit within the max range.
+  void query(int u0, int u1, int v0, int v1, float& near, float& far, float& free,
+             bool& miss) const {
+    int l = 0, s = kTile;
+    while (l + 1 < static_cast<int>(levels_.size()) &&
+           (u1 / s - u0 / s > 3 || v1 / s - v0 / s > 3)) {
+      ++l;
+      s *= 2;
+    }
+    const Level& lv = levels_[static_cast<std::size_t>(l)];
+    near = std::numeric_limits<float>::infinity();
+    far = -near;
+    free = near;
+    miss = false;
+    for (int ty = v0 / s; ty <= v1 / s; ++ty) {
+      for (int tx = u0 / s; tx <= u1 / s; ++tx) {
+        const std::size_t i = static_cast<std::size_t>(ty) * lv.tw + tx;
+        near = std::min(near, lv.near_min[i]);
+        far = std::max(far, lv.far_max[i]);
+        free = std::min(free, lv.free_min[i]);
+        miss |= lv.miss[i] != 0;
+      }
+    }
+  }
+
+ private:
+  struct Level {
+    int tw, th;
+    std::vector<float> near_min, far_max, free_min;
+    std::vector<std::uint8_t> miss;
+  };
+  std::vector<Level> levels_;
+};
+
+/// One block a frame may update, and which of its eight 4³ octants may hold updated voxels.
+struct BlockCandidate {
+  Vec3i index;
+  std::uint8_t octants;  ///< bit i: octant (i & 1, i >> 1 & 1, i >> 2 & 1) in half-block units
+  /// Octants every voxel of which projects into the image in front of its pixel's free-space
+  /// limit: each gets the free-space update (d = τ), no depth lookup needed.
+  std::uint8_t free_octants;
+};
+
+/// The blocks whose voxels a frame may update: an octree descent over the blocks of the frustum's
+/// bounding box, down to the octants of single blocks, keeping the boxes whose projection covers
+/// pixels whose z interval meets the box's z range. Conservative (every voxel the projective
+/// update can change lies in a kept octant). Subtrees run in parallel and are concatenated in
+/// a fixed order, so the result does not depend on the thread count.
+class BlockSelector {
+ public:
+  BlockSelector(const FrameSetup& s, const ReachTiles& tiles, double voxel_size)
+      : s_(s), tiles_(tiles), voxel_(voxel_size), block_(voxel_size * kBlockSide) {}
+
+  std::vector<BlockCandidate> select(const Vec3i& lo, const Vec3i& hi) const {
+    // The top two levels of the octree, serially: up to 64 subtrees.
+    std::vector<std::pair<Vec3i, Vec3i>> boxes = {{lo, hi}}, next;
+    for (int level = 0; level < 2; ++level) {
+      next.clear();
+      for (const auto& [a, b] : boxes) {
+        if (a == b) {
+          next.emplace_back(a, b);
+        } else {
+          split(a, b, [&](const Vec3i& ca, const Vec3i& cb) { next.emplace_back(ca, cb); });
+        }
+      }
+      boxes.swap(next);
+    }
+    std::vector<std::vector<BlockCandidate>> parts(boxes.size());
+    tbb::parallel_for(std::size_t{0}, boxes.size(),
+                      [&](std::size_t i) { descend(boxes[i].first, boxes[i].second, parts[i]); });
+    std::vector<BlockCandidate> out;
+    for (const auto& part : parts) out.insert(out.end(), part.begin(), part.end());
+    return out;
+  }
+
+ private:
+  /// A box's corners seen from the camera: z range, image rectangle, farthest distance.
+  struct Footprint {
+    float z_lo = std::numeric_limits<float>::infinity(), z_hi = -z_lo;
+    float u_lo = z_lo, u_hi = z_hi, v_lo = z_lo, v_hi = z_hi;
+    float dist2_max = 0.f;
+    bool straddles = false;  ///< a corner at or behind the camera plane: rectangle unbounded
+
+    void add(const Vec3f& c, float u, float v) {
+      dist2_max = std::max(dist2_max, c.squaredNorm());
+      z_lo = std::min(z_lo, c.z());
+      z_hi = std::max(z_hi, c.z());
+      if (c.z() <= 1e-3f) {
+        straddles = true;
+        return;
+      }
+      u_lo = std::min(u_lo, u);
+      u_hi = std::max(u_hi, u);
+      v_lo = std::min(v_lo, v);
+      v_hi = std::max(v_hi, v);
+    }
+  };
+
+  /// Camera coordinates of a point and its projection (meaningless when c.z ≤ 0).
+  void project(const Vec3f& c, float& u, float& v) const {
+    const float inv_z = 1.f / c.z();
+    u = s_.fx * c.x() * inv_z + s_.cx;
+    v = s_.fy * c.y() * inv_z + s_.cy;
+  }
+
+  /// True when the box of voxel centres [a, e] (world, m) may hold a voxel the frame updates.
+  /// `free_space` (optional) tells whether every voxel of it gets the free-space update.
+  bool needed(const Vec3d& a_world, const Vec3d& e_world, bool* free_space = nullptr) const {
+    const Vec3f c0 = s_.rot_t * (a_world - s_.cam).cast<float>();
+    const Eigen::Matrix3f edges = s_.rot_t * (e_world - a_world).cast<float>().asDiagonal();
+    Footprint f;
+    for (int k = 0; k < 8; ++k) {
+      Vec3f c = c0;
+      if (k & 1) c += edges.col(0);
+      if (k & 2) c += edges.col(1);
+      if (k & 4) c += edges.col(2);
+      float u = 0.f, v = 0.f;
+      if (c.z() > 1e-3f) project(c, u, v);
+      f.add(c, u, v);
+    }
+    return needed(f, free_space);
+  }
+
+  bool needed(const Footprint& f, bool* free_space) const {
+    if (f.z_hi <= 1e-6f || f.z_lo > s_.max_range) return false;
+    int u0 = 0, u1 = s_.w - 1, v0 = 0, v1 = s_.h - 1;
+    if (!f.straddles) {
+      if (f.u_hi < 0.f || f.v_hi < 0.f || f.u_lo >= s_.w || f.v_lo >= s_.h) return false;
+      u0 = std::max(0, static_cast<int>(f.u_lo));
+      v0 = std::max(0, static_cast<int>(f.v_lo));
+      u1 = std::min(s_.w - 1, static_cast<int>(f.u_hi));
+      v1 = std::min(s_.h - 1, static_cast<int>(f.v_hi));
+    }
+    float near, far, free;
+    bool miss;
+    tiles_.query(u0, u1, v0, v1, near, far, free, miss);
+    const bool needed = near <= far && f.z_hi >= near && f.z_lo <= far;
+    if (free_space) {
+      // Pixels with a hit carve up to τ before it; those without carve within the no-hit range
+      // (at least; farther down to the floor).
+      *free_space = needed && s_.carve && !f.straddles && f.u_lo >= 0.f && f.v_lo >= 0.f &&
+                    f.u_hi < s_.w && f.v_hi < s_.h && f.z_lo > 1e-6f && f.z_hi < free &&
+                    f.dist2_max <= s_.max_range * s_.max_range &&
+                    (!miss || f.dist2_max <= s_.no_hit_range * s_.no_hit_range);
+    }
+    return needed;
+  }
+
+  /// The octants of block b that may hold updated voxels, and those wholly in free space. The
+  /// octants' corners are the 3×3×3 lattice of the block's corners and midpoints.
+  void octants(const Vec3i& b, std::uint8_t& needed_mask, std::uint8_t& free_mask) const {
+    const Vec3f c0 = s_.rot_t * (b.cast<double>() * block_ - s_.cam).cast<float>();
+    const float half = static_cast<float>(0.5 * block_);
+    const Vec3f ex = s_.rot_t.col(0) * half, ey = s_.rot_t.col(1) * half,
+                ez = s_.rot_t.col(2) * half;
+    std::array<Vec3f, 27> c;
+    std::array<float, 27> us, vs;
+    for (int k = 0; k < 27; ++k) {
+      c[k] = c0 + static_cast<float>(k % 3) * ex + static_cast<float>(k / 3 % 3) * ey +
+             static_cast<float>(k / 9) * ez;
+      us[k] = vs[k] = 0.f;
+      if (c[k].z() > 1e-3f) project(c[k], us[k], vs[k]);
+    }
+    needed_mask = free_mask = 0;
+    for (int o = 0; o < 8; ++o) {
+      Footprint f;
+      const int base = (o & 1) + 3 * ((o >> 1) & 1) + 9 * ((o >> 2) & 1);
+      for (int k = 0; k < 8; ++k) {
+        const int i = base + (k & 1) + 3 * ((k >> 1) & 1) + 9 * ((k >> 2) & 1);
+        f.add(c[i], us[i], vs[i]);
+      }
+      bool free = false;
+      if (needed(f, &free)) needed_mask |= 1u << o;
+      if (free) free_mask |= 1u << o;
+    }
+  }
+
+  void descend(const Vec3i& lo, const Vec3i& hi, std::vector<BlockCandidate>& out) const {
+    const Vec3d half = Vec3d::Constant(0.5 * voxel_);
+    bool free_space = false;
+    if (!needed(lo.cast<double>() * block_ + half,
+                (hi + Vec3i::Ones()).cast<double>() * block_ - half,
+                lo == hi ? &free_space : nullptr)) {
+      return;
+    }
+    if (free_space) {
+      out.push_back({lo, 0xFF, 0xFF});
+      return;
+    }
+    if (lo == hi) {
+      // The octants of the block: 4³ voxels each.
+      std::uint8_t needed_octants = 0, free_octants = 0;
+      octants(lo, needed_octants, free_octants);
+      if (needed_octants) out.push_back({lo, needed_octants, free_octants});
+      return;
+    }
+    split(lo, hi, [&](const Vec3i& a, const Vec3i& b) { descend(a, b, out); });
+  }
+
+  /// Calls f(a, b) for the (up to 8) octree children of the box of blocks [lo, hi], in order.
+  template <typename F>
+  static void split(const Vec3i& lo, const Vec3i& hi, F&& f) {
+    const Vec3i mid = lo + (hi - lo) / 2;  // lo ≤ mid < hi along every axis longer than one
+    for (int k = 0; k < 8; ++k) {
+      Vec3i a, b;
+      bool empty = false;
+      for (int i = 0; i < 3; ++i) {
+        const bool upper = (k >> i) & 1;
+        if (upper && lo[i] == hi[i]) empty = true;
+        a[i] = upper ? mid[i] + 1 : lo[i];
+        b[i] = upper ? hi[i] : (lo[i] == hi[i] ? lo[i] : mid[i]);
+      }
+      if (!empty) f(a, b);
+    }
+  }
+
+  const FrameSetup& s_;
+  const ReachTiles& tiles_;
+  double voxel_, block_;
+};
+
+/// |cos| of the incidence at pixel (u, v) (inside the image): the normal estimated from the
+/// depth image as DepthNormals does (tangents from the x and y neighbours on the same surface),
+/// against the pixel's ray; −1 when it cannot be estimated. Branch-light: the band's hot path.
+inline float incidence_cosine(const FrameSetup& s, int u, int v) {
+  const float* d = s.depth + static_cast<std::size_t>(v) * s.w + u;
+  const float z = d[0];
+  if (!(z > 0.f) || !std::isfinite(z)) return -1.f;
+  constexpr float inf = std::numeric_limits<float>::infinity();
+  // Neighbours outside the image read as +inf: never on the same surface (also no hit, ≤ 0).
+  const float zr = u + 1 < s.w ? d[1] : inf, zl = u > 0 ? d[-1] : inf;
+  const float zd = v + 1 < s.h ? d[s.w] : inf, zu = v > 0 ? d[-s.w] : inf;
+  const float limit = 0.1f * z;
+  const bool right = std::abs(zr - z) <= limit, left = std::abs(zl - z) <= limit;
+  const bool down = std::abs(zd - z) <= limit, up = std::abs(zu - z) <= limit;
+  if (!(right || left) || !(down || up)) return -1.f;
+  const float inv_fx = 1.f / s.fx, inv_fy = 1.f / s.fy;
+  const float rx = (u + 0.5f - s.cx) * inv_fx, ry = (v + 0.5f - s.cy) * inv_fy;
+  // Tangent along x: from the left (or centre) point to the right (or centre) one.
+  const float za = right ? zr : z, zb = left ? zl : z;
+  const float rxa = right ? rx + inv_fx : rx, rxb = left ? rx - inv_fx : rx;
+  const Vec3f tx(rxa * za - rxb * zb, ry * (za - zb), za - zb);
+  const float zc = down ? zd : z, ze = up ? zu : z;
+  const float ryc = down ? ry + inv_fy : ry, rye = up ? ry - inv_fy : ry;
+  const Vec3f ty(rx * (zc - ze), ryc * zc - rye * ze, zc - ze);
+  const Vec3f n = tx.cross(ty);
+  const Vec3f ray(rx, ry, 1.f);
+  const float denom2 = n.squaredNorm() * ray.squaredNorm();
+  if (!(denom2 > 0.f)) return -1.f;
+  return std::abs(n.dot(ray)) / std::sqrt(denom2);
+}
+
+/// A depth step above max(τ, 5 % of the depth) between the 2×2 pixels around a projection
+/// marks a discontinuity (a continuous surface at 80° incidence steps ~1.3 % per pixel).
+inline bool near_discontinuity(const FrameSetup& s, float uf, float vf, float zm) {
+  const int u0 = std::clamp(static_cast<int>(std::floor(uf - 0.5f)), 0, s.w - 2);
+  const int v0 = std::clamp(static_cast<int>(std::floor(vf - 0.5f)), 0, s.h - 2);
+  const float limit = std::max(s.tau, 0.05f * zm);
+  const float* row = s.depth + static_cast<std::size_t>(v0) * s.w + u0;
+  // !(|Δ| ≤ limit) also catches +inf (no hit).
+  return !(std::abs(row[0] - zm) <= limit) || !(std::abs(row[1] - zm) <= limit) ||
+         !(std::abs(row[s.w] - zm) <= limit) || !(std::abs(row[s.w + 1] - zm) <= limit);
+}
+
+/// Projective update of one block: every voxel centre is projected into the image and updated
+/// from its pixel. Returns the number of voxels updated.
+std::size_t integrate_block(const FrameSetup& s, const BlockCandidate& cand, double voxel_size,
+                            TsdfLayer::BlockT& block) {
+  const Vec3i& b = cand.index;
+  const Vec3d x0 = (b * kBlockSide).cast<double>() * voxel_size + Vec3d::Constant(0.5 * voxel_size);
+  const Vec3f p0 = (x0 - s.cam).cast<float>();  // first voxel centre, from the camera (world)
+  const Vec3f c0 = s.rot_t * p0;
+  const Vec3f step_x = s.rot_t.col(0) * s.v, step_y = s.rot_t.col(1) * s.v,
+              step_z = s.rot_t.col(2) * s.v;
+  const float tau = s.tau, v = s.v;
+  const float dropoff_span = tau - v;
+  std::size_t count = 0;
+  constexpr int kHalf = kBlockSide / 2;
+  for (int octant = 0; octant < 8; ++octant) {
+    if (!((cand.octants >> octant) & 1)) continue;
+    const int ox = (octant & 1) * kHalf, oy = ((octant >> 1) & 1) * kHalf,
+              oz = ((octant >> 2) & 1) * kHalf;
+    const bool free_octant = (cand.free_octants >> octant) & 1;
+    for (int lz = oz; lz < oz + kHalf; ++lz) {
+      for (int ly = oy; ly < oy + kHalf; ++ly) {
+        const Vec3f c_row = c0 + static_cast<float>(ly) * step_y + static_cast<float>(lz) * step_z;
+        const float py = p0.y() + ly * v, pz = p0.z() + lz * v;
+        const bool row_above_floor =
+            s.floor_on && s.carve && pz < 0.f && static_cast<float>(x0.z()) + lz * v >= s.floor_z;
+        TsdfVoxel* row_voxels = &block.at(local_linear(0, ly, lz));
+        // The four voxels of the octant's row at once (SIMD): projection and range.
+        const Eigen::Array4f lxs = Eigen::Array4f(0.f, 1.f, 2.f, 3.f) + static_cast<float>(ox);
+        const Eigen::Array4f cz = c_row.z() + lxs * step_x.z();
+        const Eigen::Array4f inv_zs = cz.inverse();
+        const Eigen::Array4f ufs = s.fx * (c_row.x() + lxs * step_x.x()) * inv_zs + s.cx;
+        const Eigen::Array4f vfs = s.fy * (c_row.y() + lxs * step_x.y()) * inv_zs + s.cy;
+        const Eigen::Array4f pxs = p0.x() + lxs * v;
+        const Eigen::Array4f rvs = (pxs.square() + (py * py + pz * pz)).sqrt();
+        const Eigen::Array4f inv_rs = rvs.inverse();
+        if (free_octant) {
+          for (int k = 0; k < kHalf; ++k) {
+            float wt = 1.f;
+            if (s.inverse_square) {
+              const float zc = std::max(cz[k], 0.1f);
+              wt = 1.f / (zc * zc);
+            }
+            const float inv_r = inv_rs[k];
+            update_voxel(row_voxels[ox + k], tau, wt, Vec3f(pxs[k] * inv_r, py * inv_r, pz * inv_r),
+                         s.max_weight);
+          }
+          count += kHalf;
+          continue;
+        }
+        for (int k = 0; k < kHalf; ++k) {
+          const int lx = ox + k;
+          const float czk = cz[k], uf = ufs[k], vf = vfs[k], rv = rvs[k];
+          if (czk <= 1e-6f) continue;
+          if (!(uf >= 0.f && vf >= 0.f && uf < s.w && vf < s.h)) continue;
+          if (rv > s.max_range) continue;
+          const float inv_z = inv_zs[k];
+          const float zm =
+              s.depth[static_cast<std::size_t>(vf) * s.w + static_cast<std::size_t>(uf)];
+          const float to_range = rv * inv_z;  // depth → range along this voxel's ray
+          const float hit_range = zm * to_range;
+          float sdf;
+          bool measured = false;
+          if (zm > 0.f && hit_range <= s.max_range) {  // +inf (no hit) fails the range test
+            sdf = (zm - czk) * to_range;
+            if (sdf < -tau) continue;
+            if (sdf > tau && !s.carve) continue;
+            // Inside the band, skip voxels that project next to a depth discontinuity (a
+            // silhouette): their nearest pixel may have seen another surface.
+            if (sdf < tau && near_discontinuity(s, uf, vf, zm)) continue;
+            measured = sdf < tau;
+          } else {
+            // Down to the stated floor, or within the plain no-hit range.
+            if (!row_above_floor && rv > s.no_hit_range) continue;
+            sdf = tau;
+          }
+          const float sdf_c = std::min(sdf, tau);
+          float wt = 1.f;
+          if (s.inverse_square) {
+            const float zc = std::max(czk, 0.1f);
+            wt = 1.f / (zc * zc);
+          }
+          if (s.dropoff && sdf_c < -v && tau > v) wt *= (tau + sdf_c) / dropoff_span;
+          // Grazing views stretch projective distances by 1/cos: trust them less.
+          float cosine = -1.f;
+          if (measured && s.need_cosine) {
+            cosine = incidence_cosine(s, static_cast<int>(uf), static_cast<int>(vf));
+            if (s.incidence_weighting) wt *= std::max(cosine, 0.05f);
+          }
+          if (!(wt > 0.f)) continue;
+          TsdfVoxel& vox = row_voxels[lx];
+          const float inv_r = inv_rs[k];
+          update_voxel(vox, sdf_c, wt, Vec3f(pxs[k] * inv_r, py * inv_r, pz * inv_r), s.max_weight);
+          if (s.best_view && measured && std::abs(sdf) <= s.band && hit_range <= s.best_range &&
+              cosine >= 0.f) {
+            update_best_view(vox, cosine, hit_range);
+          }
+          ++count;
+        }
+      }
+    }
+  }
+  return count;
+}
+
+}  // namespace
+
 IntegrationStats TsdfMap::integrate(const sim::DepthFrame& frame) {
   const TsdfParams& p = params_;
   const int w = frame.width(), h = frame.height();
@@ -202,252 +693,118 @@ IntegrationStats TsdfMap::integrate(const sim::DepthFrame& frame) {
       frame.pose.position_m.cwiseAbs().maxCoeff() > kMaxCoordinate) {
     throw InputError("map: camera position is not finite or farther than 1000 km from the origin");
   }
-  const double v = p.voxel_size_m, tau = p.truncation_m(), max_range = p.max_range_m;
-  const double band = p.best_view_band_voxels * v, best_range = p.best_view_range_m;
-  const bool best_view = best_range > 0.0;
-  const auto max_weight = static_cast<float>(p.max_weight);
+  FrameSetup s;
+  s.w = w;
+  s.h = h;
+  s.depth = frame.depth_m.data();
+  s.fx = static_cast<float>(frame.intrinsics.fx());
+  s.fy = static_cast<float>(frame.intrinsics.fy());
+  s.cx = static_cast<float>(frame.intrinsics.cx());
+  s.cy = static_cast<float>(frame.intrinsics.cy());
   const Eigen::Matrix3d rot = frame.pose.rotation();
-  const Eigen::Matrix3d rot_t = rot.transpose();
-  const Vec3d cam = frame.pose.position_m;
-  const double fx = frame.intrinsics.fx(), fy = frame.intrinsics.fy();
-  const double cx = frame.intrinsics.cx(), cy = frame.intrinsics.cy();
+  s.rot_t = rot.transpose().cast<float>();
+  s.cam = frame.pose.position_m;
+  const double max_range = p.max_range_m;
   const double no_hit_range = p.carve_free_space ? std::min(p.no_hit_range_m, max_range) : 0.0;
-  const bool floor_on = std::isfinite(p.no_hit_floor_z_m) && cam.z() > p.no_hit_floor_z_m;
-  const double no_hit_range_any = floor_on && p.carve_free_space ? max_range : no_hit_range;
-  // How far a ray with no hit carves: down to the floor when it reaches it, else the range.
-  auto no_hit_reach = [&](const Vec3d& dir) {
-    if (!p.carve_free_space) return 0.0;
-    if (floor_on && dir.z() < -1e-9) {
-      return std::max(no_hit_range, std::min(max_range, (cam.z() - p.no_hit_floor_z_m) / -dir.z()));
-    }
-    return no_hit_range;
-  };
+  s.v = static_cast<float>(p.voxel_size_m);
+  s.tau = static_cast<float>(p.truncation_m());
+  s.max_range = static_cast<float>(max_range);
+  s.no_hit_range = static_cast<float>(no_hit_range);
+  s.carve = p.carve_free_space;
+  s.floor_on = std::isfinite(p.no_hit_floor_z_m) && s.cam.z() > p.no_hit_floor_z_m;
+  s.floor_z = s.floor_on ? static_cast<float>(p.no_hit_floor_z_m) : 0.f;
+  s.band = static_cast<float>(p.best_view_band_voxels * p.voxel_size_m);
+  s.best_range = static_cast<float>(p.best_view_range_m);
+  s.best_view = p.best_view_range_m > 0.0;
+  s.need_cosine = s.best_view || p.incidence_weighting;
+  s.incidence_weighting = p.incidence_weighting;
+  s.dropoff = p.weight_dropoff;
+  s.inverse_square = p.weight_model == WeightModel::InverseSquare;
+  s.max_weight = static_cast<float>(p.max_weight);
   const double block_size = layer_.block_size();
   IntegrationStats stats;
 
   run_in_arena(p.max_threads, [&] {
-    // Incidence cosines come from normals estimated from the depth image, computed on demand
-    // for the voxels in the band only (a small share of the pixels is ever asked).
-    const DepthNormals depth_normals(frame);
-    const bool need_cosine = best_view || p.incidence_weighting;
-    // 1. Blocks crossed by the rays: the truncation band of every other pixel in x and y (rays
-    //    2 px apart are far closer than a block is wide), and the free space in
-    //    front of it along every stride-th pixel and the image border. Marked in a bitmap over
-    //    the cube the rays can reach (a sorted list when that cube would be huge).
-    const double inv_fx = 1.0 / fx, inv_fy = 1.0 / fy;
-    double reach = 0.0;
-    {
-      const double corner_len = Vec3d(cx * inv_fx, cy * inv_fy, 1.0).norm();
-      float z_max = 0.f;
-      bool misses = false;
-      for (const float z : frame.depth_m) {
-        if (std::isfinite(z) && z > 0.f) {
-          z_max = std::max(z_max, z);
-        } else {
-          misses = true;
+    // 1. Per pixel, the camera-z interval its voxels can be updated in: from the camera (when
+    //    carving) or the near end of the truncation band, to the far end of the band, or for a
+    //    pixel with no hit within range to where its ray stops carving (the floor or the no-hit
+    //    range). Conservative in z: |Δrange| ≥ |Δz| along any ray.
+    const double inv_fx = 1.0 / s.fx, inv_fy = 1.0 / s.fy;
+    auto no_hit_reach = [&](double rx, double ry) {
+      if (!s.carve) return -1.0;
+      double reach = no_hit_range;
+      if (s.floor_on) {
+        const Vec3d d = rot * Vec3d(rx, ry, 1.0).normalized();
+        if (d.z() < -1e-9) {
+          reach = std::max(reach, std::min(max_range, (s.cam.z() - p.no_hit_floor_z_m) / -d.z()));
         }
       }
-      reach = std::min(max_range, z_max * corner_len + tau);
-      if (misses || z_max * corner_len > max_range) {
-        reach = std::max(reach, no_hit_range);
-        // The farthest no-hit ray down to the floor leaves through a corner of the image (the
-        // range to a plane is linear-fractional over the image).
-        if (floor_on && p.carve_free_space) {
-          for (const double u : {0.0, static_cast<double>(w)}) {
-            for (const double vv : {0.0, static_cast<double>(h)}) {
-              const Vec3d d = rot * Vec3d((u - cx) * inv_fx, (vv - cy) * inv_fy, 1.0).normalized();
-              reach = std::max(reach, no_hit_reach(d));
-            }
-          }
-        }
-      }
-    }
-    const int stride = p.carve_stride_px > 0
-                           ? p.carve_stride_px
-                           : std::clamp(static_cast<int>(0.5 * block_size * std::min(fx, fy) /
-                                                         std::max(reach, 1e-3)),
-                                        2, 16);
-    const Vec3i b_lo =
-        layer_.voxel_index(cam - Vec3d::Constant(reach + block_size)).unaryExpr([](int g) {
-          return g >> kBlockShift;
-        });
-    const Vec3i b_hi =
-        layer_.voxel_index(cam + Vec3d::Constant(reach + block_size)).unaryExpr([](int g) {
-          return g >> kBlockShift;
-        });
-    const Vec3i dims = b_hi - b_lo + Vec3i::Ones();
-    const double cells_d = static_cast<double>(dims.x()) * dims.y() * dims.z();
-    const bool use_bitmap = cells_d <= 64.0 * 1024 * 1024;
-    std::vector<std::uint8_t> marks(use_bitmap ? static_cast<std::size_t>(cells_d) : 0, 0);
-    tbb::enumerable_thread_specific<std::vector<Vec3i>> overflow;
-    tbb::parallel_for(tbb::blocked_range<int>(0, h), [&](const tbb::blocked_range<int>& rows) {
-      auto& out = overflow.local();
-      detail::RecentCache cache;
-      auto add = [&](const Vec3i& b) {
-        const Vec3i r = b - b_lo;
-        if (use_bitmap && (r.array() >= 0).all() && (r.array() < dims.array()).all()) {
-          const std::size_t i =
-              (static_cast<std::size_t>(r.z()) * dims.y() + r.y()) * dims.x() + r.x();
-          std::atomic_ref<std::uint8_t>(marks[i]).store(1, std::memory_order_relaxed);
-        } else if (cache.insert(b)) {
-          out.push_back(b);
-        }
-      };
-      for (int vv = rows.begin(); vv != rows.end(); ++vv) {
-        const double ry = (vv + 0.5 - cy) * inv_fy;
-        for (int u = 0; u < w; ++u) {
-          const double z = frame.depth_m[static_cast<std::size_t>(vv) * w + u];
-          const bool carve_px =
-              p.carve_free_space && ((u % stride == 0 && vv % stride == 0) || u == 0 || vv == 0 ||
-                                     u == w - 1 || vv == h - 1);
-          const bool band_px = ((u | vv) & 1) == 0 || u == w - 1 || vv == h - 1;
-          if (!carve_px && !band_px) continue;
-          const bool hit = std::isfinite(z) && z > 0.0;
-          if (!hit && !(carve_px && no_hit_range_any > 0.0)) continue;
-          const Vec3d ray_c((u + 0.5 - cx) * inv_fx, ry, 1.0);
-          const double len = ray_c.norm();
-          const Vec3d dir = rot * (ray_c / len);
-          const double range = z * len;
-          if (hit && range <= max_range) {
-            const double start = carve_px ? 0.0 : std::max(0.0, range - tau);
-            const double end = std::min(range + tau, max_range);
-            if (!carve_px && end - start <= block_size) {
-              // A segment shorter than a block lies in the (at most 2×2×2) blocks spanned by
-              // its end points: marking those is exact enough and much cheaper than a walk.
-              const Vec3d a = (cam + dir * start) / block_size, e = (cam + dir * end) / block_size;
-              const Vec3i ba(static_cast<int>(std::floor(a.x())),
-                             static_cast<int>(std::floor(a.y())),
-                             static_cast<int>(std::floor(a.z())));
-              const Vec3i be(static_cast<int>(std::floor(e.x())),
-                             static_cast<int>(std::floor(e.y())),
-                             static_cast<int>(std::floor(e.z())));
-              const Vec3i lo = ba.cwiseMin(be), hi = ba.cwiseMax(be);
-              for (int bz = lo.z(); bz <= hi.z(); ++bz) {
-                for (int by = lo.y(); by <= hi.y(); ++by) {
-                  for (int bx = lo.x(); bx <= hi.x(); ++bx) add(Vec3i(bx, by, bz));
-                }
-              }
-            } else {
-              detail::walk_cells(cam + dir * start, cam + dir * end, block_size, add);
-            }
-          } else if (carve_px && no_hit_range_any > 0.0) {
-            const double end = no_hit_reach(dir);
-            if (end > 0.0) detail::walk_cells(cam, cam + dir * end, block_size, add);
-          }
-        }
-      }
-    });
-    std::vector<Vec3i> blocks;
-    for (int z = 0; z < (use_bitmap ? dims.z() : 0); ++z) {
-      for (int y = 0; y < dims.y(); ++y) {
-        const std::size_t row = (static_cast<std::size_t>(z) * dims.y() + y) * dims.x();
-        for (int x = 0; x < dims.x(); ++x) {
-          if (marks[row + x]) blocks.push_back(b_lo + Vec3i(x, y, z));
-        }
-      }
-    }
-    std::vector<Vec3i> extra;
-    for (auto& part : overflow) extra.insert(extra.end(), part.begin(), part.end());
-    std::sort(extra.begin(), extra.end(), detail::index_less);
-    extra.erase(std::unique(extra.begin(), extra.end()), extra.end());
-    blocks.insert(blocks.end(), extra.begin(), extra.end());
-
-    // 2. Allocation (serial: the hash map is not thread-safe).
-    std::vector<TsdfLayer::BlockT*> ptrs(blocks.size());
-    for (std::size_t i = 0; i < blocks.size(); ++i) {
-      TsdfLayer::BlockT* b = layer_.find_block(blocks[i]);
-      if (!b) {
-        b = &layer_.allocate_block(blocks[i]);
-        ++stats.blocks_allocated;
-      }
-      ptrs[i] = b;
-    }
-    stats.blocks_touched = blocks.size();
-
-    // A depth step above max(τ, 5 % of the depth) between the 2×2 pixels around a projection
-    // marks a discontinuity (a continuous surface at 80° incidence steps ~1.3 % per pixel).
-    auto near_discontinuity = [&](double uf, double vf, double zm) {
-      const int u0 = std::clamp(static_cast<int>(std::floor(uf - 0.5)), 0, w - 2);
-      const int v0 = std::clamp(static_cast<int>(std::floor(vf - 0.5)), 0, h - 2);
-      const double limit = std::max(tau, 0.05 * zm);
-      for (int dv = 0; dv < 2; ++dv) {
-        for (int du = 0; du < 2; ++du) {
-          const double z = frame.depth_m[static_cast<std::size_t>(v0 + dv) * w + u0 + du];
-          if (!(std::abs(z - zm) <= limit)) return true;  // also catches +inf (no hit)
-        }
-      }
-      return false;
+      return reach > 0.0 ? reach : -1.0;
     };
+    const ReachTiles tiles(s, no_hit_reach);
+    const float reach = std::min(tiles.far_max(), s.max_range);
+    if (!(reach > 0.f)) return;
+
+    // 2. Blocks: the frustum to that reach (camera and the image corners' rays at z = reach)
+    //    bounds the search; an octree descent keeps the blocks some pixel reaches.
+    Vec3d lo = s.cam, hi = s.cam;
+    for (const double u : {0.0, static_cast<double>(w)}) {
+      for (const double vv : {0.0, static_cast<double>(h)}) {
+        const Vec3d corner = s.cam + rot * Vec3d((u - s.cx) * inv_fx, (vv - s.cy) * inv_fy, 1.0) *
+                                         static_cast<double>(reach);
+        lo = lo.cwiseMin(corner);
+        hi = hi.cwiseMax(corner);
+      }
+    }
+    auto block_of = [&](const Vec3d& x) {
+      return Vec3i(static_cast<int>(std::floor(x.x() / block_size)),
+                   static_cast<int>(std::floor(x.y() / block_size)),
+                   static_cast<int>(std::floor(x.z() / block_size)));
+    };
+    const BlockSelector selector(s, tiles, p.voxel_size_m);
+    const std::vector<BlockCandidate> blocks = selector.select(block_of(lo), block_of(hi));
 
     // 3. Projective update, parallel over blocks: each voxel belongs to exactly one task.
-    tbb::combinable<std::size_t> updated([] { return std::size_t{0}; });
-    const Vec3d step_x = rot_t.col(0) * v, step_y = rot_t.col(1) * v, step_z = rot_t.col(2) * v;
+    //    Blocks not in the map yet are integrated into a spare block of the thread, kept when
+    //    some voxel was updated (the hash map is not thread-safe: inserted serially below).
+    std::vector<std::uint32_t> counts(blocks.size(), 0);
+    std::vector<std::unique_ptr<TsdfLayer::BlockT>> created(blocks.size());
+    tbb::enumerable_thread_specific<std::unique_ptr<TsdfLayer::BlockT>> spares;
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, blocks.size(), 4),
         [&](const tbb::blocked_range<std::size_t>& range) {
-          std::size_t count = 0;
+          auto& spare = spares.local();
+          // Concurrent finds are safe: the hash map is only read until the serial insert below.
+          TsdfLayer::BlockT* next = layer_.find_block(blocks[range.begin()].index);
           for (std::size_t bi = range.begin(); bi != range.end(); ++bi) {
-            const Vec3i origin_voxel = blocks[bi] * kBlockSide;
-            const Vec3d x0 = layer_.voxel_center(origin_voxel);
-            const Vec3d c0 = rot_t * (x0 - cam);
-            TsdfLayer::BlockT& block = *ptrs[bi];
-            for (int lz = 0; lz < kBlockSide; ++lz) {
-              for (int ly = 0; ly < kBlockSide; ++ly) {
-                for (int lx = 0; lx < kBlockSide; ++lx) {
-                  const Vec3d c = c0 + lx * step_x + ly * step_y + lz * step_z;
-                  if (c.z() <= 1e-6) continue;
-                  const double inv_z = 1.0 / c.z();
-                  const double uf = fx * c.x() * inv_z + cx, vf = fy * c.y() * inv_z + cy;
-                  if (!(uf >= 0.0 && vf >= 0.0 && uf < w && vf < h)) continue;
-                  const double rv = c.norm();
-                  if (rv > max_range) continue;
-                  const std::size_t pix = static_cast<std::size_t>(vf) * w + static_cast<int>(uf);
-                  const double zm = frame.depth_m[pix];
-                  const double hit_range = zm * rv * inv_z;  // range to the surface along this ray
-                  double sdf;
-                  bool measured = false;
-                  if (std::isfinite(zm) && zm > 0.0 && hit_range <= max_range) {
-                    sdf = (zm - c.z()) * rv * inv_z;
-                    if (sdf < -tau) continue;
-                    if (sdf > tau && !p.carve_free_space) continue;
-                    // Inside the band, skip voxels that project next to a depth discontinuity (a
-                    // silhouette): their nearest pixel may have seen another surface.
-                    if (sdf < tau && near_discontinuity(uf, vf, zm)) continue;
-                    measured = true;
-                  } else {
-                    // Down to the stated floor, or within the plain no-hit range.
-                    const bool above_floor = floor_on && p.carve_free_space &&
-                                             x0.z() + lz * v >= p.no_hit_floor_z_m &&
-                                             (rot * c).z() < 0.0;
-                    if (!above_floor && rv > no_hit_range) continue;
-                    sdf = tau;
-                  }
-                  const double sdf_c = std::min(sdf, tau);
-                  float wt = update_weight(p, c.z(), sdf_c, v, tau);
-                  // Grazing views stretch projective distances by 1/cos: trust them less.
-                  float cosine = -1.f;
-                  if (need_cosine && measured && sdf < tau) {
-                    cosine =
-                        depth_normals.incidence_cosine(static_cast<int>(uf), static_cast<int>(vf));
-                  }
-                  if (p.incidence_weighting && measured && sdf < tau) wt *= std::max(cosine, 0.05f);
-                  if (!(wt > 0.f)) continue;
-                  const int li = local_linear(lx, ly, lz);
-                  TsdfVoxel& vox = block.at(li);
-                  const Vec3f dir = (rot * (c / rv)).cast<float>();
-                  update_voxel(vox, static_cast<float>(sdf_c), wt, dir, max_weight);
-                  if (best_view && measured && std::abs(sdf) <= band && hit_range <= best_range &&
-                      cosine >= 0.f) {
-                    update_best_view(vox, cosine, static_cast<float>(hit_range));
-                  }
-                  ++count;
-                }
-              }
+            TsdfLayer::BlockT* const existing = next;
+            next = bi + 1 != range.end() ? layer_.find_block(blocks[bi + 1].index) : nullptr;
+            if (next) {
+              // The next block's voxels stream in while this one is updated.
+              const char* bytes = reinterpret_cast<const char*>(next);
+              for (std::size_t off = 0; off < sizeof(TsdfLayer::BlockT); off += 64)
+                __builtin_prefetch(bytes + off, 1);
             }
+            TsdfLayer::BlockT* block = existing;
+            if (!block) {
+              if (!spare) spare = std::make_unique<TsdfLayer::BlockT>();
+              block = spare.get();
+            }
+            counts[bi] =
+                static_cast<std::uint32_t>(integrate_block(s, blocks[bi], p.voxel_size_m, *block));
+            // A spare no voxel of which was updated is still pristine: reused.
+            if (!existing && counts[bi] > 0) created[bi] = std::move(spare);
           }
-          updated.local() += count;
         });
-    stats.voxels_updated = updated.combine(std::plus<>());
+    for (std::size_t i = 0; i < blocks.size(); ++i) {
+      if (counts[i] == 0) continue;
+      stats.voxels_updated += counts[i];
+      ++stats.blocks_touched;
+      if (created[i]) {
+        layer_.blocks().emplace(blocks[i].index, std::move(created[i]));
+        ++stats.blocks_allocated;
+      }
+    }
   });
   return stats;
 }

@@ -158,6 +158,51 @@ TEST(Tsdf, UnknownSpaceStaysUnknownAndFreeSpaceIsCarved) {
   }
 }
 
+TEST(Tsdf, TheWholeFrustumIsCarvedWithoutHoles) {
+  // The block selection is conservative: every voxel of the frustum in front of a frontal wall
+  // is free, every voxel on the wall is in the band, and no block is kept without an update.
+  const double v = 0.1;
+  TsdfMap map(params(v));
+  const auto stats =
+      map.integrate(sim::render(sim::RayCaster(test::make_wall(kWallX, 20.0)),
+                                sim::CameraIntrinsics{}, look_from({0, 0, 0}, {1, 0, 0})));
+  const sim::CameraIntrinsics k;
+  const double tan_x = 0.95 * (0.5 * k.width_px) / k.fx(),
+               tan_y = 0.95 * (0.5 * k.height_px) / k.fy();
+  const double tau = map.params().truncation_m();
+  int n_free = 0, n_band = 0;
+  for (double x = 0.5; x < kWallX - tau - v; x += 0.21) {
+    for (double y = -tan_x * x; y <= tan_x * x; y += 0.23) {
+      for (double z = -tan_y * x; z <= tan_y * x; z += 0.19) {
+        const TsdfVoxel* vox = map.observed_voxel_at(Vec3d(x, y, z));
+        ASSERT_NE(vox, nullptr) << x << " " << y << " " << z;
+        EXPECT_GT(vox->distance_m, v);
+        ++n_free;
+      }
+    }
+  }
+  const double x = kWallX - 0.05;
+  for (double y = -tan_x * x; y <= tan_x * x; y += 0.17) {
+    for (double z = -tan_y * x; z <= tan_y * x; z += 0.13) {
+      const TsdfVoxel* vox = map.observed_voxel_at(Vec3d(x, y, z));
+      ASSERT_NE(vox, nullptr) << x << " " << y << " " << z;
+      EXPECT_LT(std::abs(vox->distance_m), 1.5 * v);  // projective: ~0.08 m × the ray's 1/cos
+      ++n_band;
+    }
+  }
+  EXPECT_GT(n_free, 50000);
+  EXPECT_GT(n_band, 5000);
+  std::size_t observed = 0;
+  for (const auto& [b, block] : map.layer().blocks()) {
+    int in_block = 0;
+    for (int li = 0; li < kBlockVoxels; ++li) in_block += block->at(li).observed();
+    EXPECT_GT(in_block, 0) << "block " << b.transpose() << " kept without an update";
+    observed += static_cast<std::size_t>(in_block);
+  }
+  EXPECT_EQ(observed, stats.voxels_updated);  // one frame: each voxel updated once
+  EXPECT_EQ(stats.blocks_allocated, map.layer().num_blocks());
+}
+
 TEST(Tsdf, NoHitRaysCarveDownToTheStatedFloor) {
   // A small tower seen from 20 m above: most pixels see nothing. With a floor at z = 0 those
   // rays carve free space down to it; without one only the short no-hit range is free.

@@ -6,10 +6,11 @@
 /// incidence cosine among rays that hit the voxel's surface within the resolution range R,
 /// measured against the normal estimated from the depth image, plus the closest such range.
 ///
-/// Integration: projective for depth frames (every voxel of the blocks a frame's rays cross is
-/// projected into the image; TBB over blocks, so no two threads touch one voxel), grouped-ray
-/// for point clouds with sensor origins. Free space is carved along the rays up to the
-/// truncation band, so "free" (d > v_s, w > 0) is known.
+/// Integration: projective for depth frames (the blocks, and octants of blocks, whose projection
+/// covers pixels that reach them are found by an octree descent over the frustum against
+/// per-tile depth intervals; every voxel of those is projected into the image; TBB over blocks,
+/// so no two threads touch one voxel), grouped-ray for point clouds with sensor origins. Free space
+/// is carved along the rays up to the truncation band, so "free" (d > v_s, w > 0) is known.
 
 #include <sweepmap/map/layer.hpp>
 #include <sweepmap/sim/camera.hpp>
@@ -81,10 +82,8 @@ struct TsdfParams {
   /// a camera that saw nothing along a ray knows the ray is empty down to the stated ground.
   /// Rays that never reach the plane (above the horizon) keep no_hit_range_m.
   double no_hit_floor_z_m = -std::numeric_limits<double>::infinity();
-  /// Free space is traced for block allocation along the rays of every n-th pixel in x and y
-  /// and along the image border (the band around the surface uses every other pixel);
-  /// projective updates still reach every voxel of those blocks. 0 (default): automatic, rays
-  /// at most half a block apart at the frame's farthest reach (2 to 16 px).
+  /// Unused since the block selection became projective (every pixel counts); kept so map files
+  /// keep their layout.
   int carve_stride_px = 0;
   /// Resolution range R of the best-view layer (gsd · f: 0.05 m/px · 448 px); 0 disables it.
   double best_view_range_m = 22.4;
@@ -98,9 +97,9 @@ struct TsdfParams {
 
 /// What one integration call did.
 struct IntegrationStats {
-  std::size_t voxels_updated = 0;
-  std::size_t blocks_touched = 0;
-  std::size_t blocks_allocated = 0;
+  std::size_t voxels_updated = 0;    ///< voxel updates (per frame: each voxel at most once)
+  std::size_t blocks_touched = 0;    ///< blocks with at least one updated voxel
+  std::size_t blocks_allocated = 0;  ///< of those, blocks new to the map (none is kept empty)
 };
 
 /// A TSDF layer with its parameters and the offset of its frame (map = mesh-local frame).
