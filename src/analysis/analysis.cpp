@@ -25,16 +25,74 @@ using map::TsdfLayer;
 using map::TsdfVoxel;
 using BlockT = TsdfLayer::BlockT;
 
+/// What a voxel is, for the windows: never observed, free (4.3), or observed and not free.
+enum : std::uint8_t { kMissing = 0, kUnobserved = 1, kFree = 2, kOccupied = 3 };
+
+using BlockStates = std::array<std::uint8_t, map::kBlockVoxels>;
+
+/// Every allocated block of the TSDF with its voxels' states (one byte each) and what it holds,
+/// computed once in parallel: the windows around a block then copy bytes instead of reading
+/// every neighbour's voxels again, and the neighbours are found in one hash.
+struct BlockTable {
+  std::vector<Vec3i> keys;  ///< sorted (z, y, x)
+  std::vector<const BlockT*> blocks;
+  std::vector<BlockStates> states;
+  std::vector<std::uint16_t> unobserved;  ///< unobserved voxels per block
+  std::vector<std::uint8_t> surface;      ///< per block: a voxel with |d| < v_s is observed
+  std::unordered_map<Vec3i, std::uint32_t, map::IndexHash> where;
+
+  BlockTable(const TsdfLayer& layer, float vs) : keys(layer.sorted_block_indices()) {
+    const std::size_t n = keys.size();
+    blocks.resize(n);
+    states.resize(n);
+    unobserved.assign(n, 0);
+    surface.assign(n, 0);
+    where.reserve(n);
+    for (std::size_t k = 0; k < n; ++k) {
+      blocks[k] = layer.find_block(keys[k]);
+      where.emplace(keys[k], static_cast<std::uint32_t>(k));
+    }
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        for (std::size_t k = r.begin(); k < r.end(); ++k) {
+                          const BlockT& blk = *blocks[k];
+                          int unobs = 0;
+                          bool surf = false;
+                          for (int i = 0; i < map::kBlockVoxels; ++i) {
+                            const TsdfVoxel& v = blk.at(i);
+                            std::uint8_t st = kUnobserved;
+                            if (v.observed()) {
+                              st = v.distance_m > vs ? kFree : kOccupied;
+                              surf = surf || std::abs(v.distance_m) < vs;
+                            }
+                            unobs += st == kUnobserved;
+                            states[k][i] = st;
+                          }
+                          unobserved[k] = static_cast<std::uint16_t>(unobs);
+                          surface[k] = surf;
+                        }
+                      });
+  }
+  std::int32_t find(const Vec3i& b) const {
+    const auto it = where.find(b);
+    return it == where.end() ? -1 : static_cast<std::int32_t>(it->second);
+  }
+};
+
 /// The 3×3×3 blocks around one block, so voxel lookups next to a block need no hashing.
 struct Neighbourhood {
   std::array<const BlockT*, 27> blocks{};
+  std::array<const BlockStates*, 27> states{};
   Vec3i centre;
-  Neighbourhood(const TsdfLayer& layer, const Vec3i& b) : centre(b) {
+  Neighbourhood(const BlockTable& table, const Vec3i& b) : centre(b) {
     for (int dz = -1; dz <= 1; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx)
-          blocks[(dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1))] =
-              layer.find_block(b + Vec3i(dx, dy, dz));
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int slot = (dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1));
+          const std::int32_t k = table.find(b + Vec3i(dx, dy, dz));
+          blocks[slot] = k >= 0 ? table.blocks[k] : nullptr;
+          states[slot] = k >= 0 ? &table.states[k] : nullptr;
+        }
   }
   /// Voxel at local coordinates (−8..15 per axis) relative to the centre block; nullptr when the
   /// block is missing.
@@ -75,6 +133,7 @@ struct BlockResult {
 };
 
 struct Context {
+  const BlockTable* table;
   const map::TsdfMap& tsdf;
   const map::Esdf& esdf;
   const AnalysisParams& p;
@@ -83,21 +142,14 @@ struct Context {
   double gap_m;
   int pad;       ///< padding of the state window: the unobserved-normal radius
   int esdf_pad;  ///< padding of the ESDF window: the normal radius + 1 (0: use the ESDF)
-  /// The unobserved-normal stencil: offsets in the state window and their unit directions.
+  /// UnobservedNormal::MeanDirection: the stencil's offsets in the state window and their unit
+  /// directions (FreeMoment needs none: it sums rows of the window).
   std::vector<std::pair<int, Vec3f>> stencil;
 };
 
 bool in_region(const Context& c, const Vec3i& g) {
   if (c.p.region.empty()) return true;
   return c.p.region.contains(c.tsdf.layer().voxel_center(g));
-}
-
-/// What a voxel is, for the windows: never observed, free (4.3), or observed and not free.
-enum : std::uint8_t { kMissing = 0, kUnobserved = 1, kFree = 2, kOccupied = 3 };
-
-std::uint8_t state_of(const TsdfVoxel& v, float vs) {
-  if (!v.observed()) return kUnobserved;
-  return v.distance_m > vs ? kFree : kOccupied;
 }
 
 /// Copies the voxels of a block and its 26 neighbours into a dense window padded by `pad`
@@ -107,6 +159,7 @@ template <typename BlockPtr, typename T, typename F>
 void fill_window(const std::array<BlockPtr, 27>& blocks, int pad, std::vector<T>& out, F&& value) {
   const int side = kBlockSide + 2 * pad;
   out.resize(static_cast<std::size_t>(side) * side * side);
+  T* const o = out.data();
   const auto lo = [&](int b) { return b < 0 ? kBlockSide - pad : 0; };
   const auto hi = [&](int b) { return b > 0 ? pad : kBlockSide; };
   for (int bz = -1; bz <= 1; ++bz)
@@ -118,7 +171,7 @@ void fill_window(const std::array<BlockPtr, 27>& blocks, int pad, std::vector<T>
             const int row = (kBlockSide * by + y + pad) * side +
                             (kBlockSide * bz + z + pad) * side * side + kBlockSide * bx + pad;
             for (int x = lo(bx); x < hi(bx); ++x)
-              out[row + x] = value(blk, map::local_linear(x, y, z));
+              o[row + x] = value(blk, map::local_linear(x, y, z));
           }
       }
 }
@@ -126,12 +179,49 @@ void fill_window(const std::array<BlockPtr, 27>& blocks, int pad, std::vector<T>
 /// Per-thread scratch of analyse_block.
 struct Scratch {
   std::vector<std::uint8_t> state;
-  std::vector<float> esdf;     ///< NaN: unknown
-  std::vector<Vec3d> normals;  ///< ESDF gradient directions (NaN x: none)
-  std::vector<std::uint8_t> has_gradient;
-  std::vector<std::uint8_t> dx, dy;     ///< dilation passes
-  std::vector<std::uint8_t> near_free;  ///< per block voxel: a 26-neighbour (or itself) is free
+  std::vector<float> esdf;                 ///< NaN: unknown
+  std::vector<Vec3d> normals;              ///< ESDF gradient directions (NaN x: none)
+  std::vector<std::uint8_t> has_gradient;  ///< 0 none, 1 in `normals`, 2 not computed yet
+  std::vector<std::uint8_t> dx, dy;        ///< dilation passes
+  std::vector<std::uint8_t> near_free;     ///< per block voxel: a 26-neighbour (or itself) is free
+  /// Per x-row of the state window: prefix sums of the free voxels and of their x (window
+  /// coordinates), stride side + 1 (FreeMoment normals).
+  std::vector<std::int32_t> row_count, row_x;
 };
+
+/// Prefix sums along x of the free voxels of the state window, for free_moment().
+void free_row_sums(Scratch& s, int side) {
+  const std::size_t rows = static_cast<std::size_t>(side) * side, stride = side + 1;
+  s.row_count.resize(rows * stride);
+  s.row_x.resize(rows * stride);
+  for (std::size_t r = 0; r < rows; ++r) {
+    const std::uint8_t* st = &s.state[r * side];
+    std::int32_t* cnt = &s.row_count[r * stride];
+    std::int32_t* sx = &s.row_x[r * stride];
+    cnt[0] = sx[0] = 0;
+    for (int x = 0; x < side; ++x) {
+      const std::int32_t f = st[x] == kFree;
+      cnt[x + 1] = cnt[x] + f;
+      sx[x + 1] = sx[x] + f * x;
+    }
+  }
+}
+
+/// Σ (q − p) over the free voxels q of the (2r+1)³ window around window cell p = (x, y, z): the
+/// first moment of the free space around p, (2r+1)² row look-ups.
+Vec3f free_moment(const Scratch& s, int side, int r, int x, int y, int z) {
+  const int stride = side + 1;
+  std::int32_t mx = 0, my = 0, mz = 0;
+  for (int dz = -r; dz <= r; ++dz)
+    for (int dy = -r; dy <= r; ++dy) {
+      const int row = ((y + dy) + side * (z + dz)) * stride;
+      const std::int32_t n = s.row_count[row + x + r + 1] - s.row_count[row + x - r];
+      mx += s.row_x[row + x + r + 1] - s.row_x[row + x - r] - x * n;
+      my += dy * n;
+      mz += dz * n;
+    }
+  return Vec3f(static_cast<float>(mx), static_cast<float>(my), static_cast<float>(mz));
+}
 
 /// s.near_free[linear] = some voxel of the 3³ around it is free, from the state window.
 void dilate_free(Scratch& s, int pad, int side) {
@@ -231,21 +321,20 @@ void add_border_orphans(const Context& c, const Neighbourhood& nb, const Vec3i& 
       }
 }
 
-void analyse_block(const Context& c, const Vec3i& b, BlockResult& out) {
-  const TsdfLayer& layer = c.tsdf.layer();
-  const Neighbourhood nb(layer, b);
+Scratch& thread_scratch() {
+  thread_local Scratch s;
+  return s;
+}
+
+void analyse_block(const Context& c, std::size_t k, BlockResult& out) {
+  const BlockTable& table = *c.table;
+  const Vec3i& b = table.keys[k];
+  const Neighbourhood nb(table, b);
   const BlockT& blk = *nb.blocks[13];
   const Vec3i base = b * kBlockSide;
   const float vs = static_cast<float>(c.vs);
-  bool surface = false;
-  int unobserved_count = 0;
-  for (int i = 0; i < map::kBlockVoxels; ++i) {
-    const TsdfVoxel& v = blk.at(i);
-    if (!v.observed())
-      ++unobserved_count;
-    else if (std::abs(v.distance_m) < vs)
-      surface = true;
-  }
+  const bool surface = table.surface[k];
+  const int unobserved_count = table.unobserved[k];
   const bool unobserved = unobserved_count > 0;
   bool all_neighbours = true;
   for (const BlockT* p : nb.blocks) all_neighbours = all_neighbours && p;
@@ -256,11 +345,11 @@ void analyse_block(const Context& c, const Vec3i& b, BlockResult& out) {
     return;
   }
 
-  thread_local Scratch s;
+  Scratch& s = thread_scratch();
   const int pad = c.pad, side = kBlockSide + 2 * pad;
   if (unobserved)
-    fill_window(nb.blocks, pad, s.state, [vs](const BlockT* p, int lin) {
-      return p ? state_of(p->at(lin), vs) : std::uint8_t{kMissing};
+    fill_window(nb.states, pad, s.state, [](const BlockStates* p, int lin) {
+      return p ? (*p)[lin] : std::uint8_t{kMissing};
     });
   // The ESDF around the block: for the surface normals and the unobserved voxels' gap test.
   const int epad = c.esdf_pad, eside = kBlockSide + 2 * epad;
@@ -278,17 +367,11 @@ void analyse_block(const Context& c, const Vec3i& b, BlockResult& out) {
   }
   const int r_e = std::max(0, c.p.esdf_normal_radius);
   if (surface && esdf_window) {
-    // Gradient directions over the block and r_e around it.
+    // Gradient directions over the block and r_e around it, computed when first needed (only
+    // around the surface voxels, a thin shell of the block).
     const int gside = kBlockSide + 2 * r_e;
     s.normals.resize(static_cast<std::size_t>(gside) * gside * gside);
-    s.has_gradient.resize(s.normals.size());
-    for (int z = 0; z < gside; ++z)
-      for (int y = 0; y < gside; ++y)
-        for (int x = 0; x < gside; ++x) {
-          const int gi = x + gside * (y + gside * z);
-          const int ei = (x + 1) + eside * ((y + 1) + eside * (z + 1));
-          s.has_gradient[gi] = window_gradient(s.esdf, ei, eside, s.normals[gi]);
-        }
+    s.has_gradient.assign(s.normals.size(), 2);
   }
   const auto esdf_of = [&](const Vec3i& l) {
     float e;
@@ -304,6 +387,7 @@ void analyse_block(const Context& c, const Vec3i& b, BlockResult& out) {
   // Blocks with many unobserved voxels: which voxels have a free 26-neighbour, by a separable
   // dilation of the free voxels (cheaper than 26 probes per voxel).
   std::span<const std::uint8_t> near_free;
+  bool row_sums = false;  // free_row_sums() done for this block
   if (unobserved_count > 128) {
     dilate_free(s, pad, side);
     near_free = s.near_free;
@@ -325,6 +409,11 @@ void analyse_block(const Context& c, const Vec3i& b, BlockResult& out) {
               for (int dx = -r_e; dx <= r_e; ++dx) {
                 const int gi =
                     (l.x() + dx + r_e) + gside * ((l.y() + dy + r_e) + gside * (l.z() + dz + r_e));
+                if (s.has_gradient[gi] == 2) {
+                  const int gx = l.x() + dx + r_e, gy = l.y() + dy + r_e, gz = l.z() + dz + r_e;
+                  const int ei = (gx + 1) + eside * ((gy + 1) + eside * (gz + 1));
+                  s.has_gradient[gi] = window_gradient(s.esdf, ei, eside, s.normals[gi]);
+                }
                 if (s.has_gradient[gi]) sum += s.normals[gi];
               }
           const double norm = sum.norm();
@@ -360,11 +449,19 @@ void analyse_block(const Context& c, const Vec3i& b, BlockResult& out) {
           }
         }
     if (!found || esdf_of(l + first) > c.gap_m || !in_region(c, g)) continue;
-    // Its normal: the mean direction towards the free voxels around it (thesis: over N_26;
-    // here over a (2r+1)³ window, which is far less noisy on a ragged carving boundary).
+    // Its normal: towards the free voxels around it, over a (2r+1)³ window (the thesis: the mean
+    // direction over N_26), which is far less noisy on a ragged carving boundary.
     Vec3f dir = Vec3f::Zero();
-    for (const auto& [offset, unit] : c.stencil)
-      dir += unit * static_cast<float>(s.state[wi + offset] == kFree);
+    if (c.p.unobserved_normal == UnobservedNormal::FreeMoment) {
+      if (!row_sums) {
+        free_row_sums(s, side);
+        row_sums = true;
+      }
+      dir = free_moment(s, side, pad, l.x() + pad, l.y() + pad, l.z() + pad);
+    } else {
+      for (const auto& [offset, unit] : c.stencil)
+        dir += unit * static_cast<float>(s.state[wi + offset] == kFree);
+    }
     if (dir.squaredNorm() < 1e-12f) continue;
     out.entries.push_back({g, dir.normalized(), VoxelKind::Unobserved});
   }
@@ -389,80 +486,113 @@ void add_orphans(const Context& c, std::vector<Orphan>& orphans, std::vector<Ent
   }
 }
 
-/// The entries' indices in blocks of 8³ (−1: none), for neighbour lookups without hashing per
-/// voxel.
-struct IndexBlocks {
-  std::unordered_map<Vec3i, std::uint32_t, map::IndexHash> where;
-  std::vector<Vec3i> keys;
-  std::vector<std::array<std::int32_t, map::kBlockVoxels>> slots;
-  explicit IndexBlocks(const std::vector<Vec3i>& voxels) {
-    Vec3i last(0, 0, 0);
-    std::uint32_t slot = 0;
-    bool any = false;
-    for (std::size_t i = 0; i < voxels.size(); ++i) {
-      const Vec3i b = map::block_of_voxel(voxels[i]);
-      if (!any || b != last) {  // sorted voxels come in runs along x: hash once per run
-        auto [it, fresh] = where.emplace(b, static_cast<std::uint32_t>(slots.size()));
-        if (fresh) {
-          keys.push_back(b);
-          slots.emplace_back();
-          slots.back().fill(-1);
-        }
-        slot = it->second;
-        last = b;
-        any = true;
-      }
-      slots[slot][map::local_linear(voxels[i])] = static_cast<std::int32_t>(i);
-    }
+/// Where each block's entries are (they come in ascending local index, analyse_block's order):
+/// an occupancy byte per x-row and the number of entries before the row, so a voxel's entry is
+/// found with a table popcount instead of a hash or a 512-slot array per block.
+struct EntryRanks {
+  std::vector<std::array<std::uint8_t, 64>> bits;
+  std::vector<std::array<std::uint16_t, 64>> before;
+  std::vector<std::size_t> offset;  ///< first entry of block k in the flat arrays
+  std::vector<std::array<std::int32_t, 27>> neighbours;  ///< the 3³ blocks around block k
+
+  static constexpr std::array<std::uint8_t, 256> kBits = [] {
+    std::array<std::uint8_t, 256> t{};
+    for (int b = 0; b < 256; ++b) t[b] = static_cast<std::uint8_t>((b & 1) + t[b >> 1]);
+    return t;
+  }();
+
+  EntryRanks(const BlockTable& table, const std::vector<BlockResult>& results) {
+    const std::size_t n = results.size();
+    bits.resize(n);
+    before.resize(n);
+    neighbours.resize(n);
+    offset.resize(n + 1, 0);
+    for (std::size_t k = 0; k < n; ++k) offset[k + 1] = offset[k] + results[k].entries.size();
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& r) {
+          for (std::size_t k = r.begin(); k < r.end(); ++k) {
+            bits[k].fill(0);
+            for (const Entry& e : results[k].entries) {
+              const int lin = map::local_linear(e.g);
+              bits[k][lin >> 3] = static_cast<std::uint8_t>(bits[k][lin >> 3] | (1u << (lin & 7)));
+            }
+            std::uint16_t sum = 0;
+            for (int row = 0; row < 64; ++row) {
+              before[k][row] = sum;
+              sum = static_cast<std::uint16_t>(sum + kBits[bits[k][row]]);
+            }
+            for (int dz = -1; dz <= 1; ++dz)
+              for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx)
+                  neighbours[k][(dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1))] =
+                      table.find(table.keys[k] + Vec3i(dx, dy, dz));
+          }
+        });
   }
-  const std::array<std::int32_t, map::kBlockVoxels>* find(const Vec3i& b) const {
-    const auto it = where.find(b);
-    return it == where.end() ? nullptr : &slots[it->second];
+  /// Flat index of the entry of block k at local index lin, or −1.
+  std::int64_t find(std::int32_t k, int lin) const {
+    const std::uint8_t row = bits[k][lin >> 3];
+    const unsigned bit = 1u << (lin & 7);
+    if (!(row & bit)) return -1;
+    return static_cast<std::int64_t>(offset[k] + before[k][lin >> 3] + kBits[row & (bit - 1)]);
   }
 };
 
-/// One smoothing pass: each target's normal becomes the mean of its own and its 26-neighbours'
-/// normals that lie within 60° of it. TBB over blocks.
-void smooth_normals(Analysis& a, const IndexBlocks& ib) {
-  std::vector<Vec3f> out(a.normals);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ib.keys.size(), 8),
+/// Normal smoothing over the blocks' entries: each target's normal becomes the mean of its own
+/// and its 26-neighbours' target normals that lie within 60° of it (Jacobi passes, so the
+/// result does not depend on the order). TBB over blocks; writes the normals back.
+void smooth_normals(const BlockTable& table, std::vector<BlockResult>& results, int passes) {
+  const EntryRanks ranks(table, results);
+  const std::size_t total = ranks.offset.back();
+  std::vector<Vec3f> cur(total), next(total);
+  std::vector<std::uint8_t> target(total);
+  for (std::size_t k = 0; k < results.size(); ++k)
+    for (std::size_t i = 0; i < results[k].entries.size(); ++i) {
+      cur[ranks.offset[k] + i] = results[k].entries[i].n;
+      target[ranks.offset[k] + i] = results[k].entries[i].kind != VoxelKind::WellObserved;
+    }
+  for (int pass = 0; pass < passes; ++pass) {
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, results.size(), 32),
+        [&](const tbb::blocked_range<std::size_t>& r) {
+          for (std::size_t k = r.begin(); k < r.end(); ++k) {
+            const auto& nb = ranks.neighbours[k];
+            const std::size_t first = ranks.offset[k];
+            for (std::size_t i = 0; i < results[k].entries.size(); ++i) {
+              const std::size_t self = first + i;
+              next[self] = cur[self];
+              if (!target[self]) continue;
+              const Vec3i l = map::local_coords(map::local_linear(results[k].entries[i].g));
+              const Vec3f& ni = cur[self];
+              Vec3f sum = ni;
+              for (int dz = -1; dz <= 1; ++dz)
+                for (int dy = -1; dy <= 1; ++dy)
+                  for (int dx = -1; dx <= 1; ++dx) {
+                    if (!dx && !dy && !dz) continue;
+                    const int x = l.x() + dx, y = l.y() + dy, z = l.z() + dz;
+                    const int bx = x < 0 ? 0 : (x >= kBlockSide ? 2 : 1);
+                    const int by = y < 0 ? 0 : (y >= kBlockSide ? 2 : 1);
+                    const int bz = z < 0 ? 0 : (z >= kBlockSide ? 2 : 1);
+                    const std::int32_t blk = nb[bx + 3 * (by + 3 * bz)];
+                    if (blk < 0) continue;
+                    constexpr int m = kBlockSide - 1;
+                    const std::int64_t j = ranks.find(blk, map::local_linear(x & m, y & m, z & m));
+                    if (j < 0 || !target[j]) continue;
+                    const Vec3f& nj = cur[j];
+                    if (nj.dot(ni) > 0.5f) sum += nj;
+                  }
+              next[self] = sum.normalized();
+            }
+          }
+        });
+    std::swap(cur, next);
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, results.size(), 64),
                     [&](const tbb::blocked_range<std::size_t>& r) {
-                      for (std::size_t k = r.begin(); k < r.end(); ++k) {
-                        std::array<const std::array<std::int32_t, map::kBlockVoxels>*, 27> nb{};
-                        for (int dz = -1; dz <= 1; ++dz)
-                          for (int dy = -1; dy <= 1; ++dy)
-                            for (int dx = -1; dx <= 1; ++dx)
-                              nb[(dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1))] =
-                                  ib.find(ib.keys[k] + Vec3i(dx, dy, dz));
-                        const auto& own = ib.slots[k];
-                        for (int lin = 0; lin < map::kBlockVoxels; ++lin) {
-                          const std::int32_t i = own[lin];
-                          if (i < 0 || !a.is_target(i)) continue;
-                          const Vec3i l = map::local_coords(lin);
-                          const Vec3f& ni = a.normals[i];
-                          Vec3f sum = ni;
-                          for (int dz = -1; dz <= 1; ++dz)
-                            for (int dy = -1; dy <= 1; ++dy)
-                              for (int dx = -1; dx <= 1; ++dx) {
-                                if (!dx && !dy && !dz) continue;
-                                const int x = l.x() + dx, y = l.y() + dy, z = l.z() + dz;
-                                const int bx = x < 0 ? 0 : (x >= kBlockSide ? 2 : 1);
-                                const int by = y < 0 ? 0 : (y >= kBlockSide ? 2 : 1);
-                                const int bz = z < 0 ? 0 : (z >= kBlockSide ? 2 : 1);
-                                const auto* blk = nb[bx + 3 * (by + 3 * bz)];
-                                if (!blk) continue;
-                                constexpr int m = kBlockSide - 1;
-                                const std::int32_t j =
-                                    (*blk)[map::local_linear(x & m, y & m, z & m)];
-                                if (j < 0 || !a.is_target(j)) continue;
-                                const Vec3f& nj = a.normals[j];
-                                if (nj.dot(ni) > 0.5f) sum += nj;
-                              }
-                          out[i] = sum.normalized();
-                        }
-                      }
+                      for (std::size_t k = r.begin(); k < r.end(); ++k)
+                        for (std::size_t i = 0; i < results[k].entries.size(); ++i)
+                          results[k].entries[i].n = cur[ranks.offset[k] + i];
                     });
-  a.normals = std::move(out);
 }
 
 }  // namespace
@@ -475,7 +605,9 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
     throw InputError("analysis: range_m (the resolution range R) must be positive");
   const auto t0 = std::chrono::steady_clock::now();
   const double vs = tsdf.voxel_size();
-  Context c{tsdf,
+  const BlockTable table(tsdf.layer(), static_cast<float>(vs));
+  Context c{&table,
+            tsdf,
             esdf,
             params,
             vs,
@@ -486,7 +618,7 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
                 ? std::max(0, params.esdf_normal_radius) + 1
                 : 0,
             {}};
-  {
+  if (params.unobserved_normal == UnobservedNormal::MeanDirection) {
     const int r = c.pad, side = kBlockSide + 2 * r;
     for (int dz = -r; dz <= r; ++dz)
       for (int dy = -r; dy <= r; ++dy)
@@ -494,13 +626,14 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
           if (dx || dy || dz)
             c.stencil.emplace_back(dx + side * (dy + side * dz), Vec3f(dx, dy, dz).normalized());
   }
-  const std::vector<Vec3i> blocks = tsdf.layer().sorted_block_indices();
-  std::vector<BlockResult> results(blocks.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 16),
+  std::vector<BlockResult> results(table.keys.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, table.keys.size(), 16),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t i = r.begin(); i < r.end(); ++i)
-                        analyse_block(c, blocks[i], results[i]);
+                        analyse_block(c, i, results[i]);
                     });
+  // Normals smoothed over neighbours (orphans, in blocks the map never allocated, keep theirs).
+  if (params.smoothing_passes > 0) smooth_normals(table, results, params.smoothing_passes);
   Analysis a;
   a.voxel_size_m = vs;
   std::size_t n_entries = 0, n_orphans = 0;
@@ -551,10 +684,6 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
     }
   }
   a.surface = a.well_observed + a.poorly_observed;
-  if (params.smoothing_passes > 0) {
-    const IndexBlocks ib(a.voxels);
-    for (int pass = 0; pass < params.smoothing_passes; ++pass) smooth_normals(a, ib);
-  }
   a.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return a;
 }

@@ -11,7 +11,6 @@
 #include <bit>
 #include <chrono>
 #include <cmath>
-#include <deque>
 #include <map>
 #include <memory>
 #include <numeric>
@@ -58,15 +57,22 @@ class LatticeIndex final : public RadiusIndex {
     std::unordered_map<Vec3i, std::int32_t, IndexHash> blocks;
     blocks.reserve(n / 16 + 16);
     std::vector<Vec3i> voxel(n);
+    Vec3i last_block(0, 0, 0);
+    std::int32_t last = -1;
     for (std::size_t i = 0; i < n; ++i) {
       const Vec3d u = p[i] * inv - Vec3d::Constant(0.5);
       const Vec3d r = u.array().round();
       if (((u - r).array().abs() > 1e-3).any() || (r.array().abs() > 1e8).any()) return;
       voxel[i] = r.cast<int>();
       const Vec3i b(voxel[i].x() >> 3, voxel[i].y() >> 3, voxel[i].z() >> 3);
-      const auto [it, fresh] = blocks.emplace(b, static_cast<std::int32_t>(keys_.size()));
-      if (fresh) keys_.push_back(b);
-      where_[i].block = it->second;
+      // Points sorted by voxel (as analysis targets are) come in runs along x: hash once a run.
+      if (last < 0 || b != last_block) {
+        const auto [it, fresh] = blocks.emplace(b, static_cast<std::int32_t>(keys_.size()));
+        if (fresh) keys_.push_back(b);
+        last = it->second;
+        last_block = b;
+      }
+      where_[i].block = last;
     }
     rows_.assign(keys_.size(), {});
     slots_.resize(keys_.size());
@@ -223,16 +229,22 @@ class LatticeIndex final : public RadiusIndex {
 
   template <typename F>
   void rows(const Rows& bitmap, std::uint32_t i, F&& f) const {
+    static constexpr std::array<std::uint8_t, 64> kEmpty{};
     const Where& at = where_[i];
     const auto& nb = neighbours_[at.block];
+    // The 3³ blocks' rows once per query (missing blocks read as empty), so a stencil row is
+    // three loads without branches.
+    std::array<const std::uint8_t*, 27> row_of;
+    for (int k = 0; k < 27; ++k) row_of[k] = nb[k] >= 0 ? bitmap[nb[k]].data() : kEmpty.data();
     for (const RowRef& r : row_table_[at.y + 8 * at.z]) {
-      const std::array<std::int32_t, 3> blk{nb[r.base], nb[r.base + 1], nb[r.base + 2]};
-      std::uint32_t word = 0;
-      for (int ox = 0; ox < 3; ++ox)
-        if (blk[ox] >= 0) word |= static_cast<std::uint32_t>(bitmap[blk[ox]][r.byte]) << (8 * ox);
+      const std::uint32_t word = static_cast<std::uint32_t>(row_of[r.base][r.byte]) |
+                                 static_cast<std::uint32_t>(row_of[r.base + 1][r.byte]) << 8 |
+                                 static_cast<std::uint32_t>(row_of[r.base + 2][r.byte]) << 16;
       std::uint32_t bits = word & (r.mask << (at.x + r.shift));
-      if (r.self) bits &= ~(1u << (at.x + kSide));
-      if (bits) f(blk, bits, r.byte & 7, r.byte >> 3);
+      bits &= ~(static_cast<std::uint32_t>(r.self) << (at.x + kSide));
+      if (bits)
+        f(std::array<std::int32_t, 3>{nb[r.base], nb[r.base + 1], nb[r.base + 2]}, bits, r.byte & 7,
+          r.byte >> 3);
     }
   }
   template <typename F>
@@ -560,8 +572,14 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
   constexpr int kUnvisited = -2;
   std::vector<int> label(n, kUnvisited);
   std::vector<std::uint32_t> nb;
-  std::deque<std::uint32_t> queue;
+  std::vector<std::uint32_t> queue;  // FIFO: members [head, end) wait for their neighbours
   std::vector<Cluster> clusters;
+  // The cluster's mean normal and tolerance change only when a member joins: computed then,
+  // not for every candidate.
+  const auto tolerance = [&](const Growing& g) {
+    if (static_cast<int>(g.n) < params.warmup_members) return params.tau;
+    return std::min(std::max(g.mean + 2.0 * g.sigma(), params.min_relative_tolerance), params.tau);
+  };
   for (const std::uint32_t seed : seeds) {
     if (label[seed] != kUnvisited || !core[seed]) continue;
     const int id = static_cast<int>(clusters.size());
@@ -573,22 +591,19 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
     index->mark_labelled(seed);
     c.members.push_back(seed);
     queue.assign(1, seed);
-    while (!queue.empty()) {
-      const std::uint32_t q = queue.front();
-      queue.pop_front();
-      index->query_unlabelled(q, nb);
+    Vec3d nc = g.mean_normal();
+    double tol = tolerance(g);
+    for (std::size_t head = 0; head < queue.size(); ++head) {
+      index->query_unlabelled(queue[head], nb);
       for (const std::uint32_t j : nb) {
         if (label[j] != kUnvisited) continue;
-        const Vec3d nc = g.mean_normal();
         const double d = cosine_distance(normals[j].cast<double>(), nc);
-        double tol = params.tau;
-        if (static_cast<int>(g.n) >= params.warmup_members)
-          tol = std::min(std::max(g.mean + 2.0 * g.sigma(), params.min_relative_tolerance),
-                         params.tau);
         if (!(d < tol)) continue;
         label[j] = id;
         index->mark_labelled(j);
         g.add(normals[j].cast<double>(), d);
+        nc = g.mean_normal();
+        tol = tolerance(g);
         c.members.push_back(j);
         if (core[j]) queue.push_back(j);
       }

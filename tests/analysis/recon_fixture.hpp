@@ -26,6 +26,11 @@ inline Prior recon_prior(const scene::TriangleMesh& mesh, double voxel_m, int dr
   const recon::Area area = recon::area_from_bounds(box, 0.0);
   recon::ReconRunParams p;
   p.tsdf.voxel_size_m = voxel_m;
+  // The lanes these tests were measured on: spaced on the whole image. Spaced for resolution
+  // (the default since), the lanes come closer to the block's facades and the completed depth's
+  // slanted edges there make parts of them look frontally seen (analysis false negatives; see
+  // the issue-5 notes).
+  p.grid.lanes_for_resolution = false;
   recon::ReconRun run = recon::run_recon(world, area, drones, p);
   Prior prior;
   prior.range_m = run.plan.range_m;

@@ -189,12 +189,12 @@ TEST(PerceptionDbscan, RealPriorFacadesArePureClusters) {
     DbscanParams p;
     p.index = index;
     const Clustering c = perception_dbscan(t.positions, t.normals, t.voxel_size_m, p);
-    // Issue 5 asks purity ≥ 0.95 against the generator's facades. Measured 0.936 on the prior
-    // of today's recon (0.958 with reassign_passes = 1 on the morning's prior; 0.955 with
-    // split_edge_clusters, which costs the sweeps coverage). What is left are the corner
-    // clusters: pockets the completed depth carves into the block at its vertical edges have
-    // diagonal frontier normals. The analytic walls above reach 1.0.
-    EXPECT_GE(purity(c, truth), 0.93);
+    // Issue 5: purity ≥ 0.95 against the generator's facades. The completed depth carves the
+    // block about 1 m deep at its vertical edges, so the frontier there bends diagonally; with
+    // the unobserved normals as the first moment of the free space over 11³ voxels
+    // (analysis::UnobservedNormal::FreeMoment) those voxels face their facade: measured 0.965
+    // (0.929 with the mean unit direction over 7³). The analytic walls above reach 1.0.
+    EXPECT_GE(purity(c, truth), 0.95);
     // No cluster spans two facades, and each facade is mostly one cluster.
     std::array<std::map<int, std::size_t>, 4> by_facade;
     std::array<std::size_t, 4> facade_total{};

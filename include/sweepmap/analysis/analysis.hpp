@@ -28,6 +28,18 @@ enum class PoorRule : std::uint8_t {
   MeanDirection = 1,
 };
 
+/// How the normal of an accessible unobserved voxel is estimated from the free voxels in the
+/// (2r+1)³ window around it (r = AnalysisParams::unobserved_normal_radius).
+enum class UnobservedNormal : std::uint8_t {
+  /// Default: the first moment of the free space, Σ (q − p) over the free voxels q. Farther free
+  /// voxels weigh more, so the ragged carving boundary of a recon prior matters less and the
+  /// normals near a building's vertical edge turn to the facade sooner (measured on recon priors
+  /// of the block scene, tests/cluster: facade purity 0.929 → 0.965 at r = 5).
+  FreeMoment = 0,
+  /// The thesis's rule (eq 4.4 text): the mean unit direction towards the free voxels.
+  MeanDirection = 1,
+};
+
 /// What a classified voxel is.
 enum class VoxelKind : std::uint8_t {
   WellObserved = 0,    ///< surface (4.1) seen well enough
@@ -45,9 +57,10 @@ struct AnalysisParams {
   double min_weight = 0.0;
   /// ESDF normals are averaged over the (2r+1)³ neighbourhood with r = this (voxels).
   int esdf_normal_radius = 1;
-  /// Normals of accessible unobserved voxels: the mean direction towards the free voxels in the
-  /// (2r+1)³ window, r = this (voxels; 1 is the thesis's 26-neighbourhood).
-  int unobserved_normal_radius = 3;
+  /// Normals of accessible unobserved voxels: towards the free voxels in the (2r+1)³ window,
+  /// r = this (voxels, 1..8; 1 with MeanDirection is the thesis's 26-neighbourhood).
+  int unobserved_normal_radius = 5;
+  UnobservedNormal unobserved_normal = UnobservedNormal::FreeMoment;
   /// Normal smoothing passes over the 26-neighbourhood of the targets (only neighbours within
   /// 60° take part, so edges stay sharp).
   int smoothing_passes = 2;

@@ -55,20 +55,23 @@ struct DbscanParams {
   /// cluster, among those within the radius, whose mean normal is closest (Jacobi passes, so the
   /// result does not depend on the visiting order). Growth is greedy: a cluster seeded near an
   /// edge takes voxels of the other side while its mean normal is still settling, and this gives
-  /// them back. Measured on recon priors of the block scene (tests/cluster): without the edge
-  /// split below, purity 0.928 → 0.958 on one prior and 0.936 → 0.940 on another; with the edge
-  /// split, 0.955 → 0.949 on the second (it moves edge voxels back towards diagonal normals).
+  /// them back. Measured on recon priors of the block scene (tests/cluster), with the mean-
+  /// direction normals for unobserved voxels: purity 0.929 → 0.937; with today's free-moment
+  /// normals (analysis::UnobservedNormal::FreeMoment) the corners already face their facades and
+  /// it gives 0.965 → 0.962.
   int reassign_passes = 0;
   double reassign_min_cosine = 0.05;
-  /// Edge clusters (off by default): a cluster whose mean normal is within
+  /// Edge clusters (on by default): a cluster whose mean normal is within
   /// `edge_bisector_max_deg` of the bisector of two bigger adjacent clusters meeting at 60° or
   /// more is the edge between them (at a building's vertical edge the frontier normals of a
   /// recon prior point diagonally). Its members go to the side most of their neighbours are on
   /// (the closer mean normal breaks ties), so two facades are never one cluster. Measured on the
-  /// block scene's prior: facade purity 0.936 → 0.955 (tests/cluster), but the facade sweeps
-  /// then see fewer of their targets (targets_in_view 0.95 → 0.69, tests/sweep): the diagonal
-  /// voxels are beyond θ_t from a facade's sweep.
-  bool split_edge_clusters = false;
+  /// block scene's prior with mean-direction normals: facade purity 0.929 → 0.936; with the
+  /// free-moment normals 0.965 → 0.955, and the sweeps see fewer of their targets (0.93 →
+  /// 0.92): the diagonal voxels are beyond θ_t from a facade's sweep. On since the recon's
+  /// lanes are spaced for resolution: without it a corner cluster of that prior took 42 voxels
+  /// of the second facade (tests/cluster, RealPriorFacadesArePureClusters).
+  bool split_edge_clusters = true;
   double edge_bisector_max_deg = 20.0;
   NeighbourIndex index = NeighbourIndex::VoxelLattice;
 };
