@@ -164,35 +164,26 @@ struct Seg {
   bool rev;
 };
 
+// The pieces of a new route and its cost, summed as they are added (one matrix look-up per
+// junction), so costing a move touches no memory beyond the routes' ends and prefix sums.
 struct Path {
+  explicit Path(const Instance& instance) : in(&instance) {}
+  const Instance* in;
   Seg g[5];
   int n = 0;
-  Path& add(const Route& r, int i, int j, bool rev = false) {
-    if (i <= j) g[n++] = Seg{&r, i, j, rev};
+  int last = -1;  // last node so far
+  double cost = 0.0;
+  [[gnu::always_inline]] Path& add(const Route& r, int i, int j, bool rev = false) {
+    if (i > j) return *this;
+    g[n++] = Seg{&r, i, j, rev};
+    const int* s = r.s.data();
+    cost += rev ? r.R[j] - r.R[i] : r.F[j] - r.F[i];
+    const int first = rev ? in->tw[s[j]] : s[i];
+    if (last >= 0) cost += in->d(last, first);
+    last = rev ? in->tw[s[i]] : s[j];
     return *this;
   }
 };
-
-inline int first_node(const Instance& in, const Seg& g) {
-  return g.rev ? in.tw[g.r->s[g.j]] : g.r->s[g.i];
-}
-inline int last_node(const Instance& in, const Seg& g) {
-  return g.rev ? in.tw[g.r->s[g.i]] : g.r->s[g.j];
-}
-inline double inner(const Seg& g) {
-  return g.rev ? g.r->R[g.j] - g.r->R[g.i] : g.r->F[g.j] - g.r->F[g.i];
-}
-
-double path_cost(const Instance& in, const Path& p) {
-  double c = 0.0;
-  int prev = -1;
-  for (int k = 0; k < p.n; ++k) {
-    c += inner(p.g[k]);
-    if (prev >= 0) c += in.d(prev, first_node(in, p.g[k]));
-    prev = last_node(in, p.g[k]);
-  }
-  return c;
-}
 
 void build_path(const Instance& in, const Path& p, std::vector<int>& out) {
   out.clear();
@@ -208,20 +199,42 @@ void build_path(const Instance& in, const Path& p, std::vector<int>& out) {
 class LocalSearch {
  public:
   LocalSearch(const Instance& in, State& st, const Objective& obj)
-      : in_(in), st_(st), obj_(obj), cur_(score_of(in, st, obj)) {}
+      : in_(in),
+        st_(st),
+        obj_(obj),
+        cur_(score_of(in, st, obj)),
+        route_stamp_(st.r.size(), 0),
+        tested_(in.tasks(), -1) {}
 
-  int run(std::mt19937_64& rng, int max_passes) {
-    std::vector<int> order(in_.tasks());
+  int run(std::mt19937_64& rng, int max_passes, const std::vector<char>* focus) {
+    const int T = in_.tasks();
+    std::vector<int> order(T);
     std::iota(order.begin(), order.end(), 0);
+    if (focus) {
+      focused_ = true;
+      dirty_ = *focus;
+      dirty_.resize(T, 1);
+      links_.resize(T);
+      for (int k = 0; k < static_cast<int>(st_.r.size()); ++k) save_links(k);
+    }
     int moves = 0;
     for (int pass = 0; pass < max_passes; ++pass) {
+      if (focused_) {
+        order.clear();
+        for (int t = 0; t < T; ++t)
+          if (dirty_[t]) {
+            order.push_back(t);
+            dirty_[t] = 0;
+          }
+        if (order.empty()) break;
+      }
       std::shuffle(order.begin(), order.end(), rng);
       int improved = 0;
       for (int t : order)
         if (st_.route_of[t] >= 0)
           for (int rep = 0; rep < 64 && improve_task(t); ++rep) ++improved;
       moves += improved;
-      if (improved == 0) break;
+      if (improved == 0 && !focused_) break;
     }
     return moves;
   }
@@ -229,37 +242,111 @@ class LocalSearch {
  private:
   // Applies the move if it improves the objective. B < 0: only route A changes.
   // `known_ca` >= 0: the cost of `pa`, already known.
-  bool try_paths(int A, const Path& pa, int B, const Path& pb, double known_ca = -1.0) {
-    const double ca = known_ca >= 0 ? known_ca : path_cost(in_, pa), oa = st_.r[A].cost();
-    if (B < 0) {
-      if (!(ca < oa - in_.eps)) return false;
-      build_path(in_, pa, tmp_a_);
-      st_.r[A].s.swap(tmp_a_);
-      st_.rebuild(in_, A);
-      cur_ = score_of(in_, st_, obj_);
-      return true;
-    }
-    // A route pushed above the makespan can only make a MinMax score worse.
-    if (obj_.kind == Objective::MinMax && ca > cur_.a + in_.eps) return false;
-    const double cb = path_cost(in_, pb), ob = st_.r[B].cost();
+  // A move inside route A: applied if it shortens A.
+  [[gnu::always_inline]] bool try_path(int A, const Path& pa) {
+    if (!(pa.cost < st_.r[A].cost() - in_.eps)) return false;
+    commit(A, pa, -1, pa);
+    return true;
+  }
+
+  // A route pushed above the makespan can only make a MinMax score worse: such a move is
+  // rejected before the other route is costed.
+  bool hopeless(double ca) const { return obj_.kind == Objective::MinMax && ca > cur_.a + in_.eps; }
+
+  // Whether the move giving route A the cost ca and route B the cost cb improves the objective.
+  [[gnu::always_inline]] bool accept(int A, double ca, int B, double cb) const {
+    const double oa = st_.r[A].cost();
+    if (hopeless(ca)) return false;
+    const double ob = st_.r[B].cost();
     if (obj_.kind == Objective::MinMax) {
       if (!(ca + cb < oa + ob - in_.eps) && !(std::max(ca, cb) < std::max(oa, ob) - in_.eps))
         return false;
       if (std::max(ca, cb) > cur_.a + in_.eps) return false;
-      if (!better(score_with(in_, st_, obj_, A, ca, B, cb), cur_, in_.eps)) return false;
+      if (!better_with(A, ca, B, cb)) return false;
     } else {
       const double dex =
           excess(ca, obj_.cap) + excess(cb, obj_.cap) - excess(oa, obj_.cap) - excess(ob, obj_.cap);
       if (!(dex < -in_.eps || (dex <= in_.eps && ca + cb < oa + ob - in_.eps))) return false;
     }
-    build_path(in_, pa, tmp_a_);
-    build_path(in_, pb, tmp_b_);
-    st_.r[A].s.swap(tmp_a_);
-    st_.r[B].s.swap(tmp_b_);
-    st_.rebuild(in_, A);
-    st_.rebuild(in_, B);
-    cur_ = score_of(in_, st_, obj_);
     return true;
+  }
+
+  // Applies the move A -> pa, B -> pb if it improves the objective.
+  [[gnu::always_inline]] bool try_paths(int A, const Path& pa, int B, const Path& pb) {
+    if (!accept(A, pa.cost, B, pb.cost)) return false;
+    commit(A, pa, B, pb);
+    return true;
+  }
+
+  [[gnu::noinline]] bool better_with(int A, double ca, int B, double cb) const {
+    return better(score_with(in_, st_, obj_, A, ca, B, cb), cur_, in_.eps);
+  }
+
+  // Replaces route A by `pa` (and route B by `pb` when B >= 0).
+  [[gnu::noinline]] void commit(int A, const Path& pa, int B, const Path& pb) {
+    build_path(in_, pa, tmp_a_);
+    if (B >= 0) build_path(in_, pb, tmp_b_);
+    st_.r[A].s.swap(tmp_a_);
+    st_.rebuild(in_, A);
+    if (B >= 0) {
+      st_.r[B].s.swap(tmp_b_);
+      st_.rebuild(in_, B);
+    }
+    applied(A, B);
+  }
+
+  // Bookkeeping after a move changed route A (and B if >= 0): the score, the routes' stamps and
+  // the stamp of the last change of the makespan or of the number of routes at it.
+  void applied(int A, int B) {
+    const Score old = cur_;
+    cur_ = score_of(in_, st_, obj_);
+    ++clock_;
+    route_stamp_[A] = clock_;
+    if (B >= 0) route_stamp_[B] = clock_;
+    if (old.a != cur_.a || old.cnt != cur_.cnt) top_stamp_ = clock_;
+    if (!focused_) return;
+    mark_changed(A);
+    if (B >= 0) mark_changed(B);
+    if (obj_.kind == Objective::MinMax && old.a != cur_.a)  // a new makespan route: rescan it
+      for (int k = 0; k < static_cast<int>(st_.r.size()); ++k)
+        if (st_.r[k].cost() >= cur_.a - in_.eps)
+          for (int p = 1; p <= st_.r[k].size(); ++p) dirty_[in_.task_of[st_.r[k].s[p]]] = 1;
+  }
+
+  // Focused mode: each task's (predecessor, node, successor) as last seen, to flag the tasks a
+  // move gave new links.
+  struct Links {
+    int prev = -1, node = -1, next = -1;
+    bool operator==(const Links&) const = default;
+  };
+  Links links_at(const Route& r, int p) const { return {r.s[p - 1], r.s[p], r.s[p + 1]}; }
+  void save_links(int k) {
+    const Route& r = st_.r[k];
+    for (int p = 1; p <= r.size(); ++p) links_[in_.task_of[r.s[p]]] = links_at(r, p);
+  }
+  void mark_changed(int k) {
+    const Route& r = st_.r[k];
+    for (int p = 1; p <= r.size(); ++p) {
+      const int t = in_.task_of[r.s[p]];
+      const Links l = links_at(r, p);
+      if (!(l == links_[t])) {
+        links_[t] = l;
+        dirty_[t] = 1;
+      }
+    }
+  }
+
+  // True when every move of task t between routes A and B (B == A: inside A) was rejected in
+  // t's last complete scan and cannot be accepted now: neither route changed since, and for
+  // MinMax either the makespan and its count did not change or neither route is at the makespan
+  // (the objective never gets worse during the search, so a move between two routes below the
+  // makespan is accepted exactly when it lowers their total, as it was then). Skipping such
+  // moves leaves the search's path unchanged.
+  bool unchanged(int t, int A, int B) const {
+    const std::int64_t when = tested_[t];
+    if (when < 0 || route_stamp_[A] > when || route_stamp_[B] > when) return false;
+    if (A == B || obj_.kind != Objective::MinMax || top_stamp_ <= when) return true;
+    return std::max(st_.r[A].cost(), st_.r[B].cost()) < cur_.a - in_.eps;
   }
 
   bool revs(int len) const { return len > 1 || in_.has_twins; }
@@ -275,10 +362,14 @@ class LocalSearch {
                                                a.F[nA + 1] - a.F[e + 1]);
     for (bool rev : {false, true}) {
       if (rev && !revs(e - i + 1)) continue;
-      Path pa, pb;
-      pa.add(a, 0, i - 1).add(a, e + 1, nA + 1);
+      if (hopeless(ca)) return false;
+      Path pb(in_);
       pb.add(b, 0, p).add(a, i, e, rev).add(b, p + 1, nB + 1);
-      if (try_paths(A, pa, B, pb, ca)) return true;
+      if (accept(A, ca, B, pb.cost)) {
+        Path pa(in_);
+        commit(A, pa.add(a, 0, i - 1).add(a, e + 1, nA + 1), B, pb);
+        return true;
+      }
     }
     return false;
   }
@@ -288,13 +379,18 @@ class LocalSearch {
     const Route &a = st_.r[A], &b = st_.r[B];
     const int nA = a.size(), nB = b.size();
     {
-      Path pa, pb;
+      Path pa(in_);
       pa.add(a, 0, ci).add(b, cj + 1, nB + 1);
-      pb.add(b, 0, cj).add(a, ci + 1, nA + 1);
-      if (try_paths(A, pa, B, pb)) return true;
+      if (!hopeless(pa.cost)) {
+        Path pb(in_);
+        pb.add(b, 0, cj).add(a, ci + 1, nA + 1);
+        if (try_paths(A, pa, B, pb)) return true;
+      }
     }
-    Path pa, pb;
+    Path pa(in_);
     pa.add(a, 0, ci).add(b, 0, cj, true);
+    if (hopeless(pa.cost)) return false;
+    Path pb(in_);
     pb.add(a, ci + 1, nA + 1, true).add(b, cj + 1, nB + 1);
     return try_paths(A, pa, B, pb);
   }
@@ -312,8 +408,10 @@ class LocalSearch {
           for (bool rb : {false, true}) {
             if (rb && !revs(Lb)) continue;
             const int ea = i + La - 1, eb = j + Lb - 1;
-            Path pa, pb;
+            Path pa(in_);
             pa.add(a, 0, i - 1).add(b, j, eb, rb).add(a, ea + 1, nA + 1);
+            if (hopeless(pa.cost)) continue;
+            Path pb(in_);
             pb.add(b, 0, j - 1).add(a, i, ea, ra).add(b, eb + 1, nB + 1);
             if (try_paths(A, pa, B, pb)) return true;
           }
@@ -329,12 +427,12 @@ class LocalSearch {
     if (p >= i - 1 && p <= e) return false;
     for (bool rev : {false, true}) {
       if (rev && !revs(e - i + 1)) continue;
-      Path pa;
+      Path pa(in_);
       if (p < i - 1)
         pa.add(a, 0, p).add(a, i, e, rev).add(a, p + 1, i - 1).add(a, e + 1, n + 1);
       else
         pa.add(a, 0, i - 1).add(a, e + 1, p).add(a, i, e, rev).add(a, p + 1, n + 1);
-      if (try_paths(A, pa, -1, pa)) return true;
+      if (try_path(A, pa)) return true;
     }
     return false;
   }
@@ -342,9 +440,9 @@ class LocalSearch {
   bool reverse(int A, int i, int j) {  // reverse a[i..j], 1 <= i <= j <= n
     const Route& a = st_.r[A];
     if (i > j || (i == j && !in_.has_twins)) return false;
-    Path pa;
+    Path pa(in_);
     pa.add(a, 0, i - 1).add(a, i, j, true).add(a, j + 1, a.size() + 1);
-    return try_paths(A, pa, -1, pa);
+    return try_path(A, pa);
   }
 
   bool intra(int A, int i, int j) {
@@ -363,31 +461,41 @@ class LocalSearch {
       for (bool r1 : {false, true})
         for (bool r2 : {false, true}) {
           if ((r1 || r2) && !in_.has_twins) continue;
-          Path pa;
+          Path pa(in_);
           pa.add(a, 0, lo - 1).add(a, hi, hi, r1).add(a, lo + 1, hi - 1).add(a, lo, lo, r2);
           pa.add(a, hi + 1, n + 1);
-          if (try_paths(A, pa, -1, pa)) return true;
+          if (try_path(A, pa)) return true;
         }
     return false;
   }
 
   bool improve_task(int t) {
+    if (!scan_task(t)) {
+      tested_[t] = clock_;
+      return false;
+    }
+    return true;
+  }
+
+  bool scan_task(int t) {
     const int A = st_.route_of[t], i = st_.pos_of[t];
     removal_[0] = removal_[1] = removal_[2] = -1.0;
     const int nA = st_.r[A].size();
-    if (in_.has_twins && reverse(A, i, i)) return true;
+    const bool same_a = unchanged(t, A, A);
+    if (in_.has_twins && !same_a && reverse(A, i, i)) return true;
     for (int w : in_.neigh[t]) {
       const int B = st_.route_of[w];
-      if (B < 0) continue;
+      if (B < 0 || unchanged(t, A, B)) continue;
       const int j = st_.pos_of[w];
       if (B != A ? inter(A, i, B, j) : intra(A, i, j)) return true;
     }
     // Next to the depots: the first and last positions of every route, empty ones included.
-    for (int L = 1; L <= 3 && i + L - 1 <= nA; ++L)
-      for (int p : {0, nA})
-        if (intra_relocate(A, i, i + L - 1, p)) return true;
+    if (!same_a)
+      for (int L = 1; L <= 3 && i + L - 1 <= nA; ++L)
+        for (int p : {0, nA})
+          if (intra_relocate(A, i, i + L - 1, p)) return true;
     for (int B = 0; B < static_cast<int>(st_.r.size()); ++B) {
-      if (B == A) continue;
+      if (B == A || unchanged(t, A, B)) continue;
       const int nB = st_.r[B].size();
       for (int L = 1; L <= 3 && i + L - 1 <= nA; ++L) {
         if (relocate(A, i, i + L - 1, B, 0)) return true;
@@ -404,15 +512,41 @@ class LocalSearch {
   const Objective& obj_;
   Score cur_;
   std::vector<int> tmp_a_, tmp_b_;
+  std::vector<std::int64_t> route_stamp_;   // clock_ when each route last changed
+  std::vector<std::int64_t> tested_;        // clock_ of each task's last scan without a move, or -1
+  std::int64_t clock_ = 0;                  // moves applied so far
+  std::int64_t top_stamp_ = 0;              // clock_ when the makespan or its count last changed
+  bool focused_ = false;                    // scan only the dirty tasks
+  std::vector<char> dirty_;                 // focused mode: tasks to scan in the next pass
+  std::vector<Links> links_;                // focused mode: each task's links as last seen
   double removal_[3] = {-1.0, -1.0, -1.0};  // cost of route A without a[i..i+L-1], by L - 1
 };
 
 }  // namespace
 
 int local_search(const Instance& in, State& st, const Objective& obj, std::mt19937_64& rng,
-                 int max_passes) {
+                 int max_passes, const std::vector<char>* focus) {
   LocalSearch ls(in, st, obj);
-  return ls.run(rng, max_passes);
+  return ls.run(rng, max_passes, focus);
+}
+
+std::vector<char> changed_tasks(const Instance& in, const State& before, const State& after) {
+  const int T = in.tasks();
+  std::vector<int> prev(T, -1), next(T, -1), node(T, -1);
+  for (const Route& r : before.r)
+    for (int p = 1; p <= r.size(); ++p) {
+      const int t = in.task_of[r.s[p]];
+      prev[t] = r.s[p - 1];
+      node[t] = r.s[p];
+      next[t] = r.s[p + 1];
+    }
+  std::vector<char> out(T, 1);
+  for (const Route& r : after.r)
+    for (int p = 1; p <= r.size(); ++p) {
+      const int t = in.task_of[r.s[p]];
+      out[t] = prev[t] != r.s[p - 1] || node[t] != r.s[p] || next[t] != r.s[p + 1];
+    }
+  return out;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -661,14 +795,35 @@ State iterated_local_search(const Instance& in, const State& start, const Object
     // above the cap first), which moves all the longest routes at once; then polish.
     const double cap = squeeze ? cs.a * (1.0 - 0.03 * U(rng)) : cs.a;
     insert_tasks(in, s, removed, obj.kind == Objective::MinMax ? cap : obj.cap, false, rng);
-    if (squeeze) local_search(in, s, Objective{Objective::CapTotal, cap}, rng);
-    local_search(in, s, obj, rng);
-    const Score ss = score_of(in, s, obj);
+    Score ss;
+    double threshold = 0.0;  // simulated-annealing threshold on f
+    if (limits.focused) {
+      // The squeeze moves tasks off every long route at once, wherever they are: a full search
+      // (focused, it left eil51 m = 2 at 224.8-227.2 in 3 of 5 seeds instead of 222.7). The
+      // search on the objective then looks around what ruin, recreate and squeeze changed.
+      if (squeeze) local_search(in, s, Objective{Objective::CapTotal, cap}, rng);
+      std::vector<char> focus = changed_tasks(in, cur, s);
+      local_search(in, s, obj, rng, 1000, &focus);
+      ss = score_of(in, s, obj);
+      threshold = f(cs) - temp * std::log(std::max(U(rng), 1e-300));
+      // A candidate good enough to be kept is polished by a full local search first, so every
+      // kept solution is a local optimum over all tasks (the focused search alone misses moves
+      // its changes made possible elsewhere, e.g. between two routes it shortened).
+      if (f(ss) < threshold || better(ss, bs, in.eps)) {
+        local_search(in, s, obj, rng);
+        ss = score_of(in, s, obj);
+      }
+    } else {
+      if (squeeze) local_search(in, s, Objective{Objective::CapTotal, cap}, rng);
+      local_search(in, s, obj, rng);
+      ss = score_of(in, s, obj);
+    }
     if (better(ss, bs, in.eps)) {
       best = s;
       bs = ss;
     }
-    if (f(ss) < f(cs) - temp * std::log(std::max(U(rng), 1e-300))) {
+    if (!limits.focused) threshold = f(cs) - temp * std::log(std::max(U(rng), 1e-300));
+    if (f(ss) < threshold) {
       cur = std::move(s);
       cs = ss;
     }

@@ -9,6 +9,9 @@
 #include <vector>
 
 namespace sweepmap::vrp::detail {
+// (Hidden: internal to the library, so calls between these functions can be inlined in the
+// -fPIC build; default visibility would make each an interposable call.)
+#pragma GCC visibility push(hidden)
 
 /// The problem as the search sees it: flat cost matrix, twins, tasks and neighbour lists.
 struct Instance {
@@ -65,8 +68,16 @@ Score score_of(const Instance& in, const State& st, const Objective& obj);
 bool better(const Score& x, const Score& y, double eps);
 
 /// Granular local search to a local optimum. Returns the number of improving moves applied.
+/// `focus` (one flag per task) = null: every pass scans every task. Otherwise only the flagged
+/// tasks are scanned at first, and then those a move gave a new predecessor or successor (and
+/// the tasks of a new makespan route): the local optimum is then one around the changes only,
+/// which is what a ruin-and-recreate step needs at a fraction of the cost.
 int local_search(const Instance& in, State& st, const Objective& obj, std::mt19937_64& rng,
-                 int max_passes = 1000);
+                 int max_passes = 1000, const std::vector<char>* focus = nullptr);
+
+/// Flags the tasks whose node, predecessor or successor differ between `before` and `after`
+/// (a task missing from one of them counts as changed).
+std::vector<char> changed_tasks(const Instance& in, const State& before, const State& after);
 
 /// Removes `tasks` from their routes.
 void remove_tasks(const Instance& in, State& st, const std::vector<int>& tasks);
@@ -84,6 +95,7 @@ struct Limits {
   std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
   std::int64_t max_iterations = -1;
   double stop_at = -1e300;  // stop when score.a <= stop_at (MinMax: makespan)
+  bool focused = false;     // SolverOptions::focused_search
 };
 
 /// Iterated local search with ruin-and-recreate and a simulated-annealing acceptance whose
@@ -98,4 +110,5 @@ void send_drones_home(const Instance& in, State& st, double tolerance, std::mt19
 
 std::uint64_t mix_seed(std::uint64_t seed, std::uint64_t stream);
 
+#pragma GCC visibility pop
 }  // namespace sweepmap::vrp::detail

@@ -163,6 +163,7 @@ Solution solve_minmax(const Problem& p, const SolverOptions& o, const detail::In
                             std::chrono::duration<double>(o.time_limit_s));
   lim.max_iterations = o.max_iterations;
   lim.stop_at = std::max(lb, o.target_makespan);
+  lim.focused = o.focused_search;
   std::int64_t iterations = 0;
   st =
       parallel_search(in, st, detail::Objective{}, lim, o.seed, std::max(1, o.threads), iterations);
@@ -197,6 +198,7 @@ Solution solve_bisection(const Problem& p, const SolverOptions& o, const detail:
     }
     if (o.max_iterations >= 0)
       lim.max_iterations = std::max<std::int64_t>(1, o.max_iterations / steps);
+    lim.focused = o.focused_search;
     detail::State res = parallel_search(in, best, obj, lim, detail::mix_seed(o.seed, 100 + step),
                                         std::max(1, o.threads), iterations);
     if (detail::score_of(in, res, obj).a <= in.eps) {

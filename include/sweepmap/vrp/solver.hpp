@@ -16,7 +16,8 @@
 /// scheme: minimise the total cost under a per-route cap, bisection on the cap), `Exact`
 /// (dynamic programming, at most kMaxExactTasks tasks). Results are deterministic for a given seed
 /// and thread count when the search is stopped by `max_iterations` (a time limit stops after
-/// however much work the machine did).
+/// however much work the machine did: give one only as a safety net well above the time the
+/// iterations take; benchmarks/vrp_mtsplib_bench.cpp has figures).
 
 #include <sweepmap/core/types.hpp>
 
@@ -78,6 +79,16 @@ struct SolverOptions {
   double stay_home_tolerance = 0.0;
   /// Neighbour list length of the granular local search.
   int neighbours = 16;
+  /// The local search after each ruin-and-recreate round. false (default): a full search
+  /// every round; the same results as the solver had before this option, ~1.7-1.9x faster than
+  /// it (move costs built as the pieces are added, moves between two routes neither of which
+  /// changed since they were last rejected skipped). true: the squeeze rounds search every task,
+  /// the search on the objective scans only the tasks that ruin, recreate and squeeze moved
+  /// (then those its own moves touch), and a candidate good enough to be kept (better than the
+  /// best, or accepted by the annealing) is polished by a full search: ~10 % faster again on
+  /// 120 sweeps, makespans better on random sweep sets on average over seeds but worse on some
+  /// mTSPLib seeds (eil76 m = 5), so not the default (benchmarks/vrp_mtsplib_bench.cpp).
+  bool focused_search = false;
 };
 
 struct Solution {
