@@ -57,7 +57,7 @@ const std::vector<Field>& fields() {
       {"plan.sweep_rounds", &P::sweep_rounds, 1, 5},
       {"plan.inflation_voxels", &P::plan_inflation_voxels, 0, 20},
       {"vrp.iterations", &P::vrp_iterations, 1, 1e9},
-      {"vrp.time_limit_s", &P::vrp_time_limit_s, 0.1, 3600},
+      {"vrp.time_limit_s", &P::vrp_time_limit_s, 0.0, 3600},
   };
   return f;
 }

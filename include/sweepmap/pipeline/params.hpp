@@ -46,7 +46,8 @@ struct PipelineParams {
   double plan_inflation_voxels = 1.5;
   // Global planner
   std::int64_t vrp_iterations = 3000;  ///< search rounds (deterministic for the seed)
-  double vrp_time_limit_s = 30.0;      ///< safety cap on the search's wall time
+  double vrp_time_limit_s = 0.0;       ///< wall-clock cap on the search, 0 = none: the iterations
+                                       ///< alone decide, so results do not depend on machine load
 };
 
 /// The defaults as JSON text (every key, with units in the key names).
