@@ -10,13 +10,18 @@
 namespace sweepmap::recon {
 namespace {
 
-Area city_area() {
+/// A rectangle over ground at z = 0 with its highest point at `top_z`.
+Area area_of(const Vec2d& min_xy, const Vec2d& max_xy, double top_z) {
   Area a;
-  a.min_xy = Vec2d(-60, -45);
-  a.max_xy = Vec2d(60, 45);
+  a.min_xy = min_xy;
+  a.max_xy = max_xy;
   a.ground_z_m = 0.0;
-  a.top_z_m = 24.0;
+  a.top_z_m = top_z;
   return a;
+}
+
+Area city_area() {
+  return area_of(Vec2d(-60, -45), Vec2d(60, 45), 24.0);
 }
 
 TEST(ReconGrid, AltitudeSpacingAndOrientation) {
@@ -43,11 +48,7 @@ TEST(ReconGrid, AltitudeSpacingAndOrientation) {
 TEST(ReconGrid, LanesSeeTheWholeGroundAtResolutionWhenLowEnough) {
   // 40 m × 40 m at 18 m: the image is 30 m wide on the ground, but only ±13.4 m of it lies
   // within R = 22.4 m; the lanes are spaced so every ground point is within that of a lane.
-  Area area;
-  area.min_xy = Vec2d(-20, -20);
-  area.max_xy = Vec2d(20, 20);
-  area.ground_z_m = 0.0;
-  area.top_z_m = 5.0;
+  const Area area = area_of(Vec2d(-20, -20), Vec2d(20, 20), 5.0);
   ReconParams p;
   p.altitude_m = 18.0;
   const ReconPlan plan = plan_recon(area, 1, p);
