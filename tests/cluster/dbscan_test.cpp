@@ -180,6 +180,9 @@ TEST(PerceptionDbscan, RealPriorFacadesArePureClusters) {
   const test::Prior prior = test::recon_prior(test::block_scene(), 0.25, 2);
   analysis::AnalysisParams ap;
   ap.range_m = prior.range_m;
+  // The free-moment normals (not yet the pipeline's default: see analysis.hpp).
+  ap.unobserved_normal = analysis::UnobservedNormal::FreeMoment;
+  ap.unobserved_normal_radius = 5;
   const analysis::Targets t = analysis::targets_of(analysis::analyse(*prior.tsdf, *prior.esdf, ap));
   ASSERT_GT(t.size(), 1000u);
   std::vector<int> truth(t.size());

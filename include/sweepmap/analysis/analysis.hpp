@@ -31,12 +31,14 @@ enum class PoorRule : std::uint8_t {
 /// How the normal of an accessible unobserved voxel is estimated from the free voxels in the
 /// (2r+1)³ window around it (r = AnalysisParams::unobserved_normal_radius).
 enum class UnobservedNormal : std::uint8_t {
-  /// Default: the first moment of the free space, Σ (q − p) over the free voxels q. Farther free
-  /// voxels weigh more, so the ragged carving boundary of a recon prior matters less and the
-  /// normals near a building's vertical edge turn to the facade sooner (measured on recon priors
-  /// of the block scene, tests/cluster: facade purity 0.929 → 0.965 at r = 5).
+  /// The first moment of the free space, Σ (q − p) over the free voxels q (use r = 5). Farther
+  /// free voxels weigh more, so the ragged carving boundary of a recon prior matters less and
+  /// the normals near a building's vertical edge turn to the facade sooner (measured on recon
+  /// priors of the block scene, tests/cluster: facade purity 0.929 → 0.965 at r = 5). Not the
+  /// default yet: on the bunker its sweeps led to transits that flew 1.31 m from the true scene
+  /// with a 1.5 m safety radius (the planner's margin over the prior is the weak part).
   FreeMoment = 0,
-  /// The thesis's rule (eq 4.4 text): the mean unit direction towards the free voxels.
+  /// Default, the thesis's rule (eq 4.4 text): the mean unit direction towards the free voxels.
   MeanDirection = 1,
 };
 
@@ -59,8 +61,8 @@ struct AnalysisParams {
   int esdf_normal_radius = 1;
   /// Normals of accessible unobserved voxels: towards the free voxels in the (2r+1)³ window,
   /// r = this (voxels, 1..8; 1 with MeanDirection is the thesis's 26-neighbourhood).
-  int unobserved_normal_radius = 5;
-  UnobservedNormal unobserved_normal = UnobservedNormal::FreeMoment;
+  int unobserved_normal_radius = 3;
+  UnobservedNormal unobserved_normal = UnobservedNormal::MeanDirection;
   /// Normal smoothing passes over the 26-neighbourhood of the targets (only neighbours within
   /// 60° take part, so edges stay sharp).
   int smoothing_passes = 2;

@@ -61,17 +61,18 @@ struct DbscanParams {
   /// it gives 0.965 → 0.962.
   int reassign_passes = 0;
   double reassign_min_cosine = 0.05;
-  /// Edge clusters (on by default): a cluster whose mean normal is within
+  /// Edge clusters (off by default): a cluster whose mean normal is within
   /// `edge_bisector_max_deg` of the bisector of two bigger adjacent clusters meeting at 60° or
   /// more is the edge between them (at a building's vertical edge the frontier normals of a
   /// recon prior point diagonally). Its members go to the side most of their neighbours are on
   /// (the closer mean normal breaks ties), so two facades are never one cluster. Measured on the
   /// block scene's prior with mean-direction normals: facade purity 0.929 → 0.936; with the
   /// free-moment normals 0.965 → 0.955, and the sweeps see fewer of their targets (0.93 →
-  /// 0.92): the diagonal voxels are beyond θ_t from a facade's sweep. On since the recon's
-  /// lanes are spaced for resolution: without it a corner cluster of that prior took 42 voxels
-  /// of the second facade (tests/cluster, RealPriorFacadesArePureClusters).
-  bool split_edge_clusters = true;
+  /// 0.92): the diagonal voxels are beyond θ_t from a facade's sweep. On the recon prior with
+  /// lanes spaced for resolution a corner cluster took 42 voxels of the second facade without
+  /// it; but on the bunker it changed the sweeps so that a transit flew 1.41 m from the true
+  /// scene (safety radius 1.5 m), so it stays off until the planner's margins are fixed.
+  bool split_edge_clusters = false;
   double edge_bisector_max_deg = 20.0;
   NeighbourIndex index = NeighbourIndex::VoxelLattice;
 };
