@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 namespace sweepmap {
@@ -52,7 +53,12 @@ Json plan_json(const MissionResult& r, const Vec3d& origin) {
     dj["sweeps"] = d.sweeps;
     dj["ok"] = d.trajectory.ok;
     Json samples = Json::array();
+    double last_t = -std::numeric_limits<double>::infinity();
     for (const auto& s : d.trajectory.samples) {
+      // Times are written to the millisecond: a sample less than that after the previous one
+      // (a piece boundary) would repeat its time, which readers reject.
+      if (r3(s.t_s) <= last_t) continue;
+      last_t = r3(s.t_s);
       samples.push_back({{"t", r3(s.t_s)},
                          {"p", vec(s.p + origin)},
                          {"v", vec(s.v)},

@@ -168,6 +168,21 @@ TEST(Cli, PlanRejectsBadInput) {
   EXPECT_NO_THROW(parse_params_json(dump.output, "dump"));
 }
 
+TEST(Cli, PlanWithDefaultsThenExportReadsItsOwnPlan) {
+  // The README's command (without the fine score): the plan it writes must be readable by the
+  // tools that read plan.json (times written to the millisecond still strictly increase).
+  ScratchDir dir;
+  const auto plan = test::run_cli("plan " + (test::data_dir() / "scenes" / "bunker.obj").string() +
+                                  " --drones 2 --no-fine --quiet --out " + (dir / "o").string());
+  ASSERT_EQ(plan.exit_code, 0) << plan.output;
+  const auto ex =
+      test::run_cli("export " + (dir / "o").string() +
+                    "/plan.json --geo 47.3977,8.5456,488 --out " + (dir / "x").string());
+  EXPECT_EQ(ex.exit_code, 0) << ex.output;
+  EXPECT_TRUE(std::filesystem::exists(dir.path() / "x" / "drone_0.plan"));
+  EXPECT_NO_THROW(read_plan_file(dir.path() / "o" / "plan.json", Vec3d::Zero()));
+}
+
 }  // namespace
 }  // namespace sweepmap
 
