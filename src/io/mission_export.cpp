@@ -70,13 +70,6 @@ double round_to(double v, int decimals) {
   return std::round(v * scale) / scale + 0.0;
 }
 
-double point_segment_distance(const Vec3d& p, const Vec3d& a, const Vec3d& b) {
-  const Vec3d ab = b - a;
-  const double len2 = ab.squaredNorm();
-  const double t = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-  return (p - (a + t * ab)).norm();
-}
-
 /// Whether the gimbal's yaw at sample `s` is commanded locked to the earth (on sweeps, when
 /// `lock_on_sweeps`) rather than relative to the body; `commanded_yaw` is that yaw (degrees).
 bool yaw_locked(const ExportSample& s, bool lock_on_sweeps) {

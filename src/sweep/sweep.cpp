@@ -385,12 +385,6 @@ ClusterSweeps sweeps_of(const cluster::Cluster& c, std::span<const Vec3d> p, dou
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
     return seen(out.sweeps[a]) > seen(out.sweeps[b]);
   });
-  auto point_to_segment = [](const Vec3d& q, const Vec3d& a, const Vec3d& b) {
-    const Vec3d d = b - a;
-    const double t =
-        d.squaredNorm() > 0.0 ? std::clamp((q - a).dot(d) / d.squaredNorm(), 0.0, 1.0) : 0.0;
-    return (a + t * d - q).norm();
-  };
   std::vector<Sweep> kept;
   for (const std::size_t i : order) {
     const Sweep& s = out.sweeps[i];
@@ -399,8 +393,8 @@ ClusterSweeps sweeps_of(const cluster::Cluster& c, std::span<const Vec3d> p, dou
       const double near =
           std::max(P.duplicate_distance_m, 0.25 * std::min(s.standoff_m, o.standoff_m));
       if (s.view_dir.dot(o.view_dir) < std::cos(deg2rad(15.0))) continue;
-      if (point_to_segment(s.entry_m, o.entry_m, o.exit_m) < near &&
-          point_to_segment(s.exit_m, o.entry_m, o.exit_m) < near) {
+      if (point_segment_distance(s.entry_m, o.entry_m, o.exit_m) < near &&
+          point_segment_distance(s.exit_m, o.entry_m, o.exit_m) < near) {
         duplicate = true;
         break;
       }

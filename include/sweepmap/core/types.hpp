@@ -2,6 +2,8 @@
 /// \file
 /// Small value types shared by every stage. Frames are right-handed, Z up, metres (DESIGN §1).
 
+#include <algorithm>
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
@@ -34,6 +36,13 @@ struct Aabb {
 inline constexpr double kPi = 3.14159265358979323846;
 inline constexpr double deg2rad(double deg) {
   return deg * kPi / 180.0;
+}
+/// Distance from `p` to the segment [a, b] (to `a` when the segment is a point).
+inline double point_segment_distance(const Vec3d& p, const Vec3d& a, const Vec3d& b) {
+  const Vec3d ab = b - a;
+  const double len2 = ab.squaredNorm();
+  const double t = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  return (p - (a + t * ab)).norm();
 }
 inline constexpr double rad2deg(double rad) {
   return rad * 180.0 / kPi;
