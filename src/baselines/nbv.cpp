@@ -3,104 +3,19 @@
 // weighted set cover with visibility checked on the prior (its marching-cubes surface for
 // occlusion), ordered by our min-max VRP, and a hover at every view.
 #include <sweepmap/baselines/baselines.hpp>
-#include <sweepmap/map/mesh.hpp>
-#include <sweepmap/scene/mesh.hpp>
-#include <sweepmap/sim/raycaster.hpp>
+#include <sweepmap/sweep/views.hpp>
 #include <sweepmap/vrp/sweeps.hpp>
 
 #include "common.hpp"
-
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <map>
-#include <queue>
-#include <unordered_map>
 
 namespace sweepmap::baselines {
-namespace {
 
 using namespace detail;
-
-/// Targets grouped by cell and by the dominant axis of their normal (so the faces of a corner
-/// stay apart): mean position, mean normal, member count.
-struct Group {
-  Vec3d p = Vec3d::Zero();
-  Vec3d n = Vec3d::Zero();
-  double weight = 0.0;
-};
-
-std::vector<Group> group_targets(const std::vector<Vec3d>& positions,
-                                 const std::vector<Vec3d>& normals,
-                                 const std::vector<double>& weights, double cell) {
-  std::map<std::array<int, 4>, Group> groups;  // ordered: deterministic
-  for (std::size_t i = 0; i < positions.size(); ++i) {
-    const Vec3d& n = normals[i];
-    int axis = 0;
-    n.cwiseAbs().maxCoeff(&axis);
-    const int face = axis * 2 + (n[axis] < 0 ? 1 : 0);
-    const std::array<int, 4> key{static_cast<int>(std::floor(positions[i].x() / cell)),
-                                 static_cast<int>(std::floor(positions[i].y() / cell)),
-                                 static_cast<int>(std::floor(positions[i].z() / cell)), face};
-    Group& g = groups[key];
-    g.p += positions[i] * weights[i];
-    g.n += n * weights[i];
-    g.weight += weights[i];
-  }
-  std::vector<Group> out;
-  for (auto& [key, g] : groups) {
-    g.p /= g.weight;
-    if (g.n.norm() < 1e-9) continue;
-    g.n.normalize();
-    out.push_back(g);
-  }
-  return out;
-}
-
-struct View {
-  sim::CameraPose pose;
-  std::vector<int> sees;  ///< target groups it sees well
-};
-
-/// A hash grid over points, cell size `cell`.
-class PointGrid {
- public:
-  PointGrid(const std::vector<Group>& g, double cell) : cell_(cell) {
-    for (std::size_t i = 0; i < g.size(); ++i) cells_[key(g[i].p)].push_back(static_cast<int>(i));
-  }
-  template <class F>
-  void near(const Vec3d& p, F&& f) const {
-    const auto k = key(p);
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz) {
-          auto it = cells_.find({k[0] + dx, k[1] + dy, k[2] + dz});
-          if (it == cells_.end()) continue;
-          for (int i : it->second) f(i);
-        }
-  }
-
- private:
-  struct Hash {
-    std::size_t operator()(const std::array<int, 3>& k) const {
-      return (static_cast<std::size_t>(k[0]) * 73856093u) ^
-             (static_cast<std::size_t>(k[1]) * 19349663u) ^
-             (static_cast<std::size_t>(k[2]) * 83492791u);
-    }
-  };
-  std::array<int, 3> key(const Vec3d& p) const {
-    return {static_cast<int>(std::floor(p.x() / cell_)),
-            static_cast<int>(std::floor(p.y() / cell_)),
-            static_cast<int>(std::floor(p.z() / cell_))};
-  }
-  double cell_;
-  std::unordered_map<std::array<int, 3>, std::vector<int>, Hash> cells_;
-};
-
-}  // namespace
 
 BaselineResult plan_nbv(const PlanningInput& in, const BaselineParams& bp) {
   const auto t0 = Clock::now();
@@ -119,10 +34,8 @@ BaselineResult plan_nbv(const PlanningInput& in, const BaselineParams& bp) {
   const double free_z = in.area.top_z_m + clearance;  // the operator's stated top
   const Vec3d depot = in.recon->plan.depot;
   const sim::CameraIntrinsics camera = camera_of(p);
-  const double cos_t = std::cos(deg2rad(p.theta_t_deg));
 
   std::vector<Vec3d> pos(targets.size()), nor(targets.size());
-  std::vector<double> ones(targets.size(), 1.0);
   for (std::size_t i = 0; i < targets.size(); ++i) {
     pos[i] = targets.positions[i];
     nor[i] = targets.normals[i].cast<double>();
@@ -131,114 +44,38 @@ BaselineResult plan_nbv(const PlanningInput& in, const BaselineParams& bp) {
       bp.nbv_target_cell_m > 0.0 ? bp.nbv_target_cell_m : std::max(1.0, 2.5 * p.voxel_m);
   const double candidate_cell =
       bp.nbv_candidate_cell_m > 0.0 ? bp.nbv_candidate_cell_m : std::max(2.0, 5.0 * p.voxel_m);
-  const std::vector<Group> groups = group_targets(pos, nor, ones, target_cell);
+  const std::vector<sweep::TargetGroup> groups = sweep::group_targets(pos, nor, {}, target_cell);
   // Candidates: one per coarser cell and face, looking back along its mean normal.
-  std::vector<Vec3d> gp, gn;
-  std::vector<double> gw;
-  for (const auto& g : groups) {
-    gp.push_back(g.p);
-    gn.push_back(g.n);
-    gw.push_back(g.weight);
-  }
-  const std::vector<Group> seeds = group_targets(gp, gn, gw, candidate_cell);
-
-  std::vector<View> views;
-  const double min_z = in.area.ground_z_m + p.safety_radius_m + 0.5;
-  for (const auto& s : seeds) {
-    for (const double f : {1.0, 0.7, 1.4, 0.45}) {
-      const Vec3d c = s.p + s.n * (standoff * f);
-      if (c.z() < min_z || c.z() > top_z) continue;
-      const auto q = in.esdf->query(c);
-      if (!q || q->distance_m < clearance + 0.2) continue;
-      // Reachable over the top: the climb to the transit altitude must be free.
-      if (!segment_free(*in.esdf, c, Vec3d(c.x(), c.y(), top_z), clearance, step, free_z)) {
-        continue;
-      }
-      View v;
-      v.pose.position_m = c;
-      const Vec3d look = -s.n;
-      v.pose.body_yaw_deg =
-          look.head<2>().norm() > 1e-6 ? rad2deg(std::atan2(look.y(), look.x())) : 0.0;
-      v.pose.gimbal_yaw_deg = 0.0;
-      v.pose.gimbal_pitch_deg = std::clamp(rad2deg(std::asin(std::clamp(look.z(), -1.0, 1.0))),
-                                           bp.nbv_min_pitch_deg, bp.nbv_max_pitch_deg);
-      views.push_back(v);
-      break;
-    }
-  }
-
-  // Visibility on the prior: range, incidence, image, and occlusion by the prior's surface.
-  const map::SurfaceMesh surface = map::extract_mesh(in.recon->map);
-  scene::TriangleMesh prior_mesh;
-  prior_mesh.vertices = surface.vertices;
-  prior_mesh.triangles = surface.triangles;
-  for (const auto& t : surface.triangles) {
-    const Vec3f a = surface.vertices[t[0]], b = surface.vertices[t[1]], c = surface.vertices[t[2]];
-    const Vec3f n = (b - a).cross(c - a);
-    prior_mesh.face_normals.push_back(n.norm() > 0.f ? Vec3f(n.normalized()) : Vec3f::UnitZ());
-  }
-  std::optional<sim::RayCaster> prior;
-  if (!prior_mesh.triangles.empty()) prior.emplace(prior_mesh);
-  const PointGrid grid(groups, range);
-  const double near_m = 1.5 * p.voxel_m;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, views.size()), [&](const auto& rg) {
-    for (std::size_t v = rg.begin(); v != rg.end(); ++v) {
-      View& view = views[v];
-      const Vec3d c = view.pose.position_m;
-      grid.near(c, [&](int i) {
-        const Vec3d d = groups[i].p - c;
-        const double dist = d.norm();
-        if (dist > range || dist <= near_m) return;
-        if (-d.dot(groups[i].n) / dist < cos_t) return;
-        double u, w, depth;
-        if (!sim::project(camera, view.pose, groups[i].p, u, w, depth) ||
-            !sim::inside_image(camera, u, w)) {
-          return;
-        }
-        if (prior && prior->occluded(c.cast<float>(), (d / dist).cast<float>(), 0.f,
-                                     static_cast<float>(dist - near_m))) {
-          return;
-        }
-        view.sees.push_back(i);
-      });
-    }
+  const std::vector<sweep::TargetGroup> seeds = sweep::regroup(groups, candidate_cell);
+  sweep::ViewParams vp;
+  vp.camera = camera;
+  vp.range_m = range;
+  vp.theta_t_deg = p.theta_t_deg;
+  vp.near_m = 1.5 * p.voxel_m;
+  vp.standoffs_m = {standoff, 0.7 * standoff, 1.4 * standoff, 0.45 * standoff};
+  vp.min_z_m = in.area.ground_z_m + p.safety_radius_m + 0.5;
+  vp.max_z_m = top_z;
+  vp.min_pitch_deg = bp.nbv_min_pitch_deg;
+  vp.max_pitch_deg = bp.nbv_max_pitch_deg;
+  std::vector<sweep::CandidateView> views = sweep::candidate_views(seeds, vp, [&](const Vec3d& c) {
+    const auto q = in.esdf->query(c);
+    // Reachable over the top: the climb to the transit altitude must be free.
+    return q && q->distance_m >= clearance + 0.2 &&
+           segment_free(*in.esdf, c, Vec3d(c.x(), c.y(), top_z), clearance, step, free_z);
   });
 
-  // Greedy weighted set cover (lazy: a view's gain only drops as targets get covered).
-  double total = 0.0, coverable = 0.0;
-  for (const auto& g : groups) total += g.weight;
-  {
-    std::vector<std::uint8_t> seen(groups.size(), 0);
-    for (const auto& v : views)
-      for (int i : v.sees) seen[i] = 1;
-    for (std::size_t i = 0; i < groups.size(); ++i) coverable += seen[i] ? groups[i].weight : 0.0;
-  }
-  std::vector<std::uint8_t> covered(groups.size(), 0);
-  auto gain_of = [&](const View& v) {
-    double g = 0.0;
-    for (int i : v.sees) g += covered[i] ? 0.0 : groups[i].weight;
-    return g;
-  };
-  std::priority_queue<std::pair<double, int>> queue;  // (gain, -index): ties to the lower index
-  for (std::size_t v = 0; v < views.size(); ++v)
-    queue.push({gain_of(views[v]), -static_cast<int>(v)});
-  std::vector<int> chosen;
-  double got = 0.0;
-  while (!queue.empty() && static_cast<int>(chosen.size()) < bp.nbv_max_views &&
-         got < bp.nbv_goal_fraction * coverable) {
-    const auto [stale, neg] = queue.top();
-    queue.pop();
-    const int v = -neg;
-    const double g = gain_of(views[v]);
-    if (g < stale - 1e-9) {
-      queue.push({g, neg});
-      continue;
-    }
-    if (g < bp.nbv_min_gain * total || g <= 0.0) break;
-    chosen.push_back(v);
-    for (int i : views[v].sees) covered[i] = 1;
-    got += g;
-  }
+  // Visibility on the prior: range, incidence, image, and occlusion by the prior's surface.
+  const sweep::PriorOccluder prior(in.recon->map);
+  sweep::compute_visibility(views, groups, vp, prior.sight_test(vp.near_m));
+
+  std::vector<std::uint8_t> covered;
+  sweep::CoverParams cp;
+  cp.goal_fraction = bp.nbv_goal_fraction;
+  cp.min_gain = bp.nbv_min_gain;
+  cp.max_views = bp.nbv_max_views;
+  const sweep::Cover cover = sweep::greedy_cover(views, groups, covered, cp);
+  const std::vector<int>& chosen = cover.chosen;
+  const double total = cover.total, coverable = cover.coverable, got = cover.got;
 
   // Order the views with the min-max VRP; transits straight or over the top on the prior.
   std::vector<Vec3d> points{depot};
@@ -275,7 +112,7 @@ BaselineResult plan_nbv(const PlanningInput& in, const BaselineParams& bp) {
       bool ok = true;
       Aim aim = Aim::fixed(90.0, 0.0);
       for (const auto& ds : routing.drones[d]) {
-        const View& v = views[chosen[ds.sweep]];
+        const sweep::CandidateView& v = views[chosen[ds.sweep]];
         aim = Aim::fixed(v.pose.world_yaw_deg(), v.pose.gimbal_pitch_deg);
         aim.min_pitch_deg = bp.nbv_min_pitch_deg;
         aim.max_pitch_deg = bp.nbv_max_pitch_deg;

@@ -5,11 +5,13 @@
 #include <sweepmap/pipeline/mission.hpp>
 #include <sweepmap/scene/stats.hpp>
 #include <sweepmap/sim/camera.hpp>
+#include <sweepmap/sweep/views.hpp>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 
 namespace sweepmap {
@@ -74,6 +76,106 @@ void append_trajectory(traj::DroneTrajectory& a, const traj::DroneTrajectory& b,
   a.warnings.insert(a.warnings.end(), b.warnings.begin(), b.warnings.end());
 }
 
+/// Gap views (PipelineParams::gap_views): the target groups that no sweep's photos would see on
+/// the prior get single views by greedy set cover, each flown as a short slow pass (2 m in two
+/// photo periods, so the time-triggered camera shoots there). `speed_of` gives a sweep's speed.
+std::vector<sweep::Sweep> gap_views(const PipelineParams& p, const recon::ReconRun& recon,
+                                    const map::DistanceField& field, const recon::Area& area,
+                                    const analysis::Targets& targets,
+                                    const std::vector<sweep::Sweep>& sweeps,
+                                    const std::function<double(const sweep::Sweep&)>& speed_of,
+                                    double clearance, int first_id) {
+  const sim::CameraIntrinsics camera = camera_of(p);
+  const double range = p.gsd_m * camera.fx();
+  std::vector<Vec3d> normals(targets.size());
+  for (std::size_t i = 0; i < targets.size(); ++i) normals[i] = targets.normals[i].cast<double>();
+  const std::vector<sweep::TargetGroup> groups =
+      sweep::group_targets(targets.positions, normals, {}, std::max(1.0, 2.5 * p.voxel_m));
+  if (groups.empty()) return {};
+  sweep::ViewParams vp;
+  vp.camera = camera;
+  vp.range_m = range;
+  vp.theta_t_deg = p.theta_t_deg;
+  vp.near_m = 1.5 * p.voxel_m;
+  vp.standoffs_m.clear();
+  for (const double f : {0.5, 0.35, 0.7, 0.25, 0.15})
+    vp.standoffs_m.push_back(std::max(f * range, clearance + 1.0));
+  vp.min_z_m = area.ground_z_m + clearance + 0.5;
+  vp.max_z_m = recon.plan.altitude_m;
+  // Lines of sight on the planning field: what the prior never saw (inside buildings, under
+  // roofs) is opaque, so neither a sweep nor a view is credited with seeing through it.
+  const sweep::SightTest sight = sweep::field_sight(field, 0.5 * p.voxel_m, vp.near_m);
+
+  // What the sweeps' photos see: a pose every photo period along each sweep.
+  std::vector<sim::CameraPose> poses;
+  for (const auto& s : sweeps) {
+    const double spacing = std::max(0.1, speed_of(s) / p.trigger_hz);
+    const int n = std::max(2, static_cast<int>(std::ceil(s.length_m() / spacing)) + 1);
+    for (int i = 0; i < n; ++i) {
+      sim::CameraPose pose;
+      pose.position_m = s.entry_m + (s.exit_m - s.entry_m) * (static_cast<double>(i) / (n - 1));
+      pose.body_yaw_deg = s.camera_yaw_deg;
+      pose.gimbal_pitch_deg = s.gimbal_pitch_deg;
+      poses.push_back(pose);
+    }
+  }
+  std::vector<std::uint8_t> seen;
+  sweep::mark_seen(poses, groups, vp, sight, seen);
+  std::vector<std::uint8_t> unseen(groups.size());
+  for (std::size_t i = 0; i < groups.size(); ++i) unseen[i] = seen[i] ? 0 : 1;
+
+  const double half = 1.0;
+  auto pass_of = [&](const Vec3d& c, const Vec3d& look) {
+    // Along the surface, level; any level direction when looking straight up or down.
+    const double h = std::hypot(look.x(), look.y());
+    const Vec3d axis = h > 0.1 ? Vec3d(-look.y() / h, look.x() / h, 0.0) : Vec3d(1.0, 0.0, 0.0);
+    return std::pair<Vec3d, Vec3d>(c - axis * half, c + axis * half);
+  };
+  std::vector<sweep::CandidateView> views = sweep::candidate_views(
+      sweep::regroup(groups, std::max(2.0, 5.0 * p.voxel_m), unseen), vp, [&](const Vec3d& c) {
+        // Free for the whole short pass, whichever way it runs.
+        const auto q = field.query(c);
+        return q && q->distance_m >= clearance + half;
+      });
+  sweep::compute_visibility(views, groups, vp, sight, unseen);
+  sweep::CoverParams cp;
+  cp.min_gain = p.gap_view_min_gain;
+  std::vector<std::uint8_t> covered = seen;
+  const sweep::Cover cover = sweep::greedy_cover(views, groups, covered, cp);
+
+  std::vector<sweep::Sweep> out;
+  for (const int v : cover.chosen) {
+    const sim::CameraPose& pose = views[v].pose;
+    const Vec3d look = pose.rotation().col(2);
+    const auto [a, b] = pass_of(pose.position_m, look);
+    sweep::Sweep s;
+    s.id = first_id + static_cast<int>(out.size());
+    s.cluster = -1;
+    s.entry_m = a;
+    s.exit_m = b;
+    s.axis = (b - a).normalized();
+    s.view_dir = look;
+    s.normal = -look;
+    s.centroid_m = pose.position_m;
+    s.half_length_m = half;
+    double targets_seen = 0.0, dist = 0.0;
+    for (const int g : views[v].sees) {
+      targets_seen += groups[g].weight;
+      dist += (groups[g].position_m - pose.position_m).norm() * groups[g].weight;
+    }
+    s.standoff_m = targets_seen > 0.0 ? dist / targets_seen : 0.0;
+    s.gimbal_pitch_deg = pose.gimbal_pitch_deg;
+    s.camera_yaw_deg = pose.world_yaw_deg();
+    s.gimbal_yaw_deg = pose.world_yaw_deg() - rad2deg(std::atan2(s.axis.y(), s.axis.x()));
+    s.targets = static_cast<std::size_t>(std::lround(targets_seen));
+    s.targets_in_view = 1.0;
+    s.min_clearance_m = clearance;
+    s.speed_mps = 2.0 * half * p.trigger_hz / 2.0;
+    out.push_back(s);
+  }
+  return out;
+}
+
 /// One planning round on the current map: analysis → clusters → sweeps → VRP → trajectories.
 struct Round {
   analysis::Analysis analysis;
@@ -96,7 +198,8 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   // The prior is coarse: a corner or a thin edge can lie up to about a voxel closer than its
   // distance field says. Planning keeps this much more than the safety radius, so that the
   // flown clearance to the true scene stays at least the safety radius.
-  const double plan_radius = p.safety_radius_m + p.plan_inflation_voxels * p.voxel_m;
+  const double plan_radius =
+      p.safety_radius_m + std::max(p.plan_inflation_voxels * p.voxel_m, p.plan_inflation_min_m);
   // ---- Analysis, clustering, sweeps: on the map alone.
   auto t0 = Clock::now();
   analysis::AnalysisParams ap;
@@ -145,16 +248,21 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   tp.trigger.front_overlap = p.front_overlap;
   tp.trigger.along_track_fov_deg = p.hfov_deg;
   const map::DistanceField& field = plan_field;
+  auto speed_of = [&](const sweep::Sweep& s) {
+    const double v = s.speed_mps > 0.0
+                         ? s.speed_mps
+                         : traj::sweep_speed_mps(s.standoff_m, tp.trigger, p.v_max_mps);
+    return std::max(v, tp.min_sweep_speed_mps);
+  };
   // A sweep is flown at speed through both entrances, so the drone needs room to run in and to
   // brake beyond each end: an end without that room (known free space at the safety radius,
   // one braking distance long) is pulled inwards; a sweep left shorter than a metre is not
   // flown, nor one whose ends are not safely reachable at all.
-  {
+  auto fit_ends = [&](std::vector<sweep::Sweep> sweeps) {
     std::vector<sweep::Sweep> kept;
     const double pull_step = std::max(0.25, p.voxel_m);
-    for (auto s : r.sweeps.sweeps) {
-      const double speed = std::max(traj::sweep_speed_mps(s.standoff_m, tp.trigger, p.v_max_mps),
-                                    tp.min_sweep_speed_mps);
+    for (auto s : sweeps) {
+      const double speed = speed_of(s);
       const double run = speed * speed / (2.0 * p.a_max_mps2) + 1.0;
       // The search keeps its own margin beyond the safety radius away from the end points.
       const double margin = plan_radius + tp.astar.clearance_margin_m;
@@ -176,17 +284,28 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
       }
       if (ok) {
         kept.push_back(s);
-      } else {
+      } else if (!s.gap_view()) {
         r.sweeps.unplaced.push_back({s.cluster, s.pass, "no safe run-in and run-out room"});
       }
     }
-    r.sweeps.sweeps = std::move(kept);
+    return kept;
+  };
+  r.sweeps.sweeps = fit_ends(std::move(r.sweeps.sweeps));
+  if (p.gap_views) {
+    t0 = Clock::now();
+    int next_id = 0;
+    for (const auto& s : r.sweeps.sweeps) next_id = std::max(next_id, s.id + 1);
+    const auto views = fit_ends(gap_views(p, recon, field, area, r.targets, r.sweeps.sweeps,
+                                          speed_of, sp.safety_radius_m, next_id));
+    r.sweeps.sweeps.insert(r.sweeps.sweeps.end(), views.begin(), views.end());
+    r.stage_seconds["gap_views"] = since(t0);
+    say(quiet, "[gap views] %.0f views for targets no sweep sees\n",
+        static_cast<double>(views.size()));
   }
   std::vector<vrp::Sweep> vrp_sweeps;
   std::vector<double> sweep_speed;
   for (const auto& s : r.sweeps.sweeps) {
-    const double v = traj::sweep_speed_mps(s.standoff_m, tp.trigger, p.v_max_mps);
-    const double speed = std::max(v, tp.min_sweep_speed_mps);
+    const double speed = speed_of(s);
     sweep_speed.push_back(speed);
     vrp_sweeps.push_back({s.entry_m, s.exit_m, s.length_m() / speed});
   }

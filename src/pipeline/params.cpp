@@ -56,6 +56,9 @@ const std::vector<Field>& fields() {
       {"eval.fine_tsdf", &P::fine_tsdf},
       {"plan.sweep_rounds", &P::sweep_rounds, 1, 5},
       {"plan.inflation_voxels", &P::plan_inflation_voxels, 0, 20},
+      {"plan.inflation_min_m", &P::plan_inflation_min_m, 0, 20},
+      {"plan.gap_views", &P::gap_views},
+      {"plan.gap_view_min_gain", &P::gap_view_min_gain, 0, 1},
       {"vrp.iterations", &P::vrp_iterations, 1, 1e9},
       {"vrp.time_limit_s", &P::vrp_time_limit_s, 0.0, 3600},
   };

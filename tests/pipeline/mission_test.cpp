@@ -130,6 +130,36 @@ TEST(Mission, BunkerIsSafeAndBeatsTheRecon) {
   EXPECT_DOUBLE_EQ(again.scores.coverage, r.scores.coverage);
 }
 
+// Gap views: the targets no sweep sees get single views, flown as short slow passes; they add
+// coverage and stay safe against the true scene.
+TEST(Mission, GapViewsAddCoverageSafely) {
+  const auto scene = scene::load_scene(test::data_dir() / "scenes" / "bunker.obj");
+  PipelineParams off = quick();
+  off.gap_views = false;
+  const MissionResult without = Mission(off, true).run(scene.mesh);
+  const MissionResult with = Mission(quick(), true).run(scene.mesh);
+  int views = 0, flown = 0;
+  for (const auto& s : with.sweeps.sweeps) views += s.gap_view() ? 1 : 0;
+  for (const auto& s : without.sweeps.sweeps) EXPECT_FALSE(s.gap_view());
+  for (const auto& d : with.drones)
+    for (const int id : d.sweeps)
+      for (const auto& s : with.sweeps.sweeps) flown += (s.id == id && s.gap_view()) ? 1 : 0;
+  EXPECT_GT(views, 0);
+  EXPECT_GT(flown, 0);
+  for (const auto& s : with.sweeps.sweeps) {
+    if (!s.gap_view()) continue;
+    EXPECT_NEAR(s.length_m(), 2.0, 0.5);  // pulled in at most a little
+    EXPECT_GT(s.speed_mps, 0.0);
+    EXPECT_LE(s.length_m() / s.speed_mps, 2.0 / with.params.trigger_hz + 1e-9);
+  }
+  EXPECT_GT(with.scores.coverage, without.scores.coverage + 0.01)
+      << with.scores.coverage << " vs " << without.scores.coverage;
+  EXPECT_EQ(with.scores.collisions, 0);
+  EXPECT_EQ(with.scores.safety_violations, 0);
+  EXPECT_GE(with.scores.min_clearance_m, with.params.safety_radius_m);
+  EXPECT_GT(with.stage_seconds.at("gap_views"), 0.0);
+}
+
 TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
   const PipelineParams defaults;
   const PipelineParams back = parse_params_json(dump_params_json(defaults), "dump");

@@ -41,9 +41,17 @@ struct PipelineParams {
   /// within 0.16 m of facades (792 samples inside the safety radius, with exact depth) — and a
   /// warning says so when it is used.
   int sweep_rounds = 1;
-  /// Planning keeps safety_radius_m + this × voxel_m from the prior's surfaces: the prior's own
-  /// error (blurred corners, a surface up to a voxel off), so the true clearance holds.
+  /// Planning keeps safety_radius_m + max(this × voxel_m, plan_inflation_min_m) from the
+  /// prior's surfaces: the prior's own error (blurred corners, a surface up to a voxel off, and
+  /// the depth completion's error at edges, which does not shrink with the voxel), so the true
+  /// clearance holds.
   double plan_inflation_voxels = 1.5;
+  double plan_inflation_min_m = 0.5;
+  /// Gap views: targets that no sweep's photos would see on the prior get single views, chosen
+  /// by greedy set cover and flown as short slow passes (2 m in 2 photo periods). A view is
+  /// added while it sees at least this share of all targets.
+  bool gap_views = true;
+  double gap_view_min_gain = 0.002;
   // Global planner
   std::int64_t vrp_iterations = 3000;  ///< search rounds (deterministic for the seed)
   double vrp_time_limit_s = 0.0;       ///< wall-clock cap on the search, 0 = none: the iterations

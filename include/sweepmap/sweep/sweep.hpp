@@ -73,6 +73,11 @@ struct Sweep {
   double targets_in_view = 0.0;      ///< fraction of the pass's targets seen from the line
   std::size_t targets = 0;           ///< targets assigned to this pass
   double min_clearance_m = 0.0;      ///< smallest ESDF distance along the segment
+  /// Flown at this speed (gap views: slow, so the camera takes its photos there); ≤ 0: the
+  /// trigger's speed for the stand-off.
+  double speed_mps = 0.0;
+
+  bool gap_view() const { return cluster < 0; }
 
   double length_m() const { return (exit_m - entry_m).norm(); }
   /// The trajectory stage's sweep (camera along −normal: the observation direction's normal).

@@ -1,0 +1,151 @@
+// Views by set cover (sweep/views.hpp): target groups, the visibility test, candidates, the
+// greedy cover, and lines of sight on a recon prior.
+#include "analysis/recon_fixture.hpp"
+
+#include <sweepmap/map/esdf.hpp>
+#include <sweepmap/sweep/views.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace sweepmap::sweep {
+namespace {
+
+ViewParams params() {
+  ViewParams p;
+  p.camera = sim::CameraIntrinsics{};  // 752×480 px, 80°×55°
+  p.range_m = 22.4;
+  p.theta_t_deg = 45.0;
+  p.near_m = 0.3;
+  p.standoffs_m = {10.0, 5.0};
+  return p;
+}
+
+const SightTest always_clear = [](const Vec3d&, const Vec3d&) { return true; };
+
+TEST(Views, GroupsKeepTheFacesOfACornerApart) {
+  // One cell, two faces: four points facing +x, two facing +y.
+  const std::vector<Vec3d> p{{0.1, 0.1, 0.1}, {0.3, 0.1, 0.1}, {0.1, 0.3, 0.1},
+                             {0.3, 0.3, 0.1}, {0.2, 0.2, 0.5}, {0.4, 0.2, 0.5}};
+  const std::vector<Vec3d> n{Vec3d::UnitX(), Vec3d::UnitX(), Vec3d::UnitX(),
+                             Vec3d::UnitX(), Vec3d::UnitY(), Vec3d::UnitY()};
+  const auto g = group_targets(p, n, {}, 1.0);
+  ASSERT_EQ(g.size(), 2u);
+  EXPECT_DOUBLE_EQ(g[0].weight, 4.0);
+  EXPECT_TRUE(g[0].normal.isApprox(Vec3d::UnitX()));
+  EXPECT_TRUE(g[0].position_m.isApprox(Vec3d(0.2, 0.2, 0.1)));
+  EXPECT_DOUBLE_EQ(g[1].weight, 2.0);
+  EXPECT_TRUE(g[1].normal.isApprox(Vec3d::UnitY()));
+  // Regrouped in a coarser cell, only the +y face: one seed carrying its weight.
+  const std::vector<std::uint8_t> only{0, 1};
+  const auto seeds = regroup(g, 5.0, only);
+  ASSERT_EQ(seeds.size(), 1u);
+  EXPECT_DOUBLE_EQ(seeds[0].weight, 2.0);
+  EXPECT_TRUE(seeds[0].position_m.isApprox(Vec3d(0.3, 0.2, 0.5)));
+}
+
+TEST(Views, SeesWellChecksRangeIncidenceImageAndSight) {
+  const ViewParams vp = params();
+  TargetGroup wall;
+  wall.position_m = Vec3d(0, 0, 5);
+  wall.normal = Vec3d::UnitX();
+  // Candidates look back along the normal: the wall is in the image centre.
+  const auto views =
+      candidate_views(std::vector<TargetGroup>{wall}, vp, [](const Vec3d&) { return true; });
+  ASSERT_EQ(views.size(), 1u);
+  const sim::CameraPose& pose = views[0].pose;
+  EXPECT_TRUE(pose.position_m.isApprox(Vec3d(10, 0, 5)));
+  EXPECT_TRUE(sees_well(pose, wall, vp, always_clear));
+  // Occluded.
+  EXPECT_FALSE(sees_well(pose, wall, vp, [](const Vec3d&, const Vec3d&) { return false; }));
+  // Beyond R.
+  sim::CameraPose far = pose;
+  far.position_m = Vec3d(23, 0, 5);
+  EXPECT_FALSE(sees_well(far, wall, vp, always_clear));
+  // Grazing: 60° off the normal, looking at the target.
+  sim::CameraPose grazing;
+  grazing.gimbal_pitch_deg = 0.0;
+  grazing.position_m =
+      wall.position_m + Vec3d(std::cos(deg2rad(60.0)), std::sin(deg2rad(60.0)), 0) * 8.0;
+  grazing.body_yaw_deg = 60.0 + 180.0;
+  EXPECT_FALSE(sees_well(grazing, wall, vp, always_clear));
+  grazing.position_m =
+      wall.position_m + Vec3d(std::cos(deg2rad(30.0)), std::sin(deg2rad(30.0)), 0) * 8.0;
+  grazing.body_yaw_deg = 30.0 + 180.0;
+  EXPECT_TRUE(sees_well(grazing, wall, vp, always_clear));
+  // Looking away: behind the camera.
+  sim::CameraPose away = pose;
+  away.body_yaw_deg += 180.0;
+  EXPECT_FALSE(sees_well(away, wall, vp, always_clear));
+  // The second stand-off is used when the first is not admissible.
+  const auto near = candidate_views(std::vector<TargetGroup>{wall}, vp,
+                                    [](const Vec3d& c) { return c.x() < 7.0; });
+  ASSERT_EQ(near.size(), 1u);
+  EXPECT_TRUE(near[0].pose.position_m.isApprox(Vec3d(5, 0, 5)));
+  EXPECT_TRUE(candidate_views(std::vector<TargetGroup>{wall}, vp, [](const Vec3d&) {
+                return false;
+              }).empty());
+}
+
+TEST(Views, GreedyCoverPicksTheLargestGainFirstAndHonoursWhatIsCovered) {
+  std::vector<TargetGroup> groups(6);
+  for (auto& g : groups) g.weight = 1.0;
+  groups[5].weight = 4.0;
+  std::vector<CandidateView> views(4);
+  views[0].sees = {0, 1, 2};
+  views[1].sees = {2, 3};
+  views[2].sees = {3, 4};
+  views[3].sees = {5};  // one heavy group outweighs three light ones
+  std::vector<std::uint8_t> covered;
+  CoverParams cp;
+  cp.goal_fraction = 1.0;
+  cp.min_gain = 0.0;
+  Cover c = greedy_cover(views, groups, covered, cp);
+  ASSERT_EQ(c.chosen.size(), 3u);
+  EXPECT_EQ(c.chosen[0], 3);
+  EXPECT_EQ(c.chosen[1], 0);
+  EXPECT_EQ(c.chosen[2], 2);
+  EXPECT_DOUBLE_EQ(c.total, 9.0);
+  EXPECT_DOUBLE_EQ(c.got, 9.0);
+  for (auto x : covered) EXPECT_EQ(x, 1);
+  // Already covered groups count for nothing; a minimum gain stops the cover.
+  std::vector<std::uint8_t> pre{1, 1, 1, 0, 0, 1};
+  cp.min_gain_weight = 1.5;
+  c = greedy_cover(views, groups, pre, cp);
+  ASSERT_EQ(c.chosen.size(), 1u);
+  EXPECT_EQ(c.chosen[0], 2);
+  EXPECT_DOUBLE_EQ(c.total, 2.0);
+  // The goal stops it early.
+  std::vector<std::uint8_t> none;
+  cp.min_gain_weight = 0.0;
+  cp.goal_fraction = 0.4;
+  c = greedy_cover(views, groups, none, cp);
+  EXPECT_EQ(c.chosen.size(), 1u);
+}
+
+TEST(Views, LinesOfSightOnARecon) {
+  // The block scene's block spans x ∈ [−10, 10], y ∈ [−6, 6], z ∈ [0, 8]; the recon is nadir.
+  const test::Prior prior = test::recon_prior(test::block_scene(), 0.3, 1);
+  // The prior's mesh: the roof it saw well blocks, open air does not.
+  const PriorOccluder occ(*prior.tsdf);
+  EXPECT_TRUE(occ.clear(Vec3d(-15, 0, 12), Vec3d(15, 0, 12), 0.5));
+  EXPECT_FALSE(occ.clear(Vec3d(0, 0, 20), Vec3d(0, 0, 2), 0.5));
+  // To the roof's own surface: the end gap leaves the target's own voxel out.
+  EXPECT_TRUE(occ.clear(Vec3d(0, 0, 20), Vec3d(0, 0, 8), 0.5));
+  // The planning field (unknown = surface) also stops sight through the unseen interior.
+  const map::Esdf plan(*prior.tsdf, [] {
+    map::EsdfParams e;
+    e.unknown_is_surface = true;
+    return e;
+  }());
+  const SightTest sight = field_sight(plan, 0.15, 0.5);
+  EXPECT_TRUE(sight(Vec3d(-15, 0, 12), Vec3d(15, 0, 12)));
+  EXPECT_FALSE(sight(Vec3d(-15, 0, 4), Vec3d(15, 0, 4)));
+  EXPECT_FALSE(sight(Vec3d(0, 0, 20), Vec3d(0, 0, 2)));
+  EXPECT_TRUE(sight(Vec3d(0, 0, 20), Vec3d(0, 0, 8)));
+  EXPECT_TRUE(sight(Vec3d(20, 0, 12), Vec3d(10, 0, 8)));
+}
+
+}  // namespace
+}  // namespace sweepmap::sweep
