@@ -76,49 +76,66 @@ void append_trajectory(traj::DroneTrajectory& a, const traj::DroneTrajectory& b,
   a.warnings.insert(a.warnings.end(), b.warnings.begin(), b.warnings.end());
 }
 
-/// Gap views (PipelineParams::gap_views): the target groups that no sweep's photos would see on
-/// the prior get single views by greedy set cover, each flown as a short slow pass (2 m in two
-/// photo periods, so the time-triggered camera shoots there). `speed_of` gives a sweep's speed.
-std::vector<sweep::Sweep> gap_views(const PipelineParams& p, const recon::ReconRun& recon,
-                                    const map::DistanceField& field, const recon::Area& area,
-                                    const analysis::Targets& targets,
-                                    const std::vector<sweep::Sweep>& sweeps,
-                                    const std::function<double(const sweep::Sweep&)>& speed_of,
-                                    double clearance, int first_id) {
-  const sim::CameraIntrinsics camera = camera_of(p);
-  const double range = p.gsd_m * camera.fx();
-  std::vector<Vec3d> normals(targets.size());
-  for (std::size_t i = 0; i < targets.size(); ++i) normals[i] = targets.normals[i].cast<double>();
-  const std::vector<sweep::TargetGroup> groups =
-      sweep::group_targets(targets.positions, normals, {}, std::max(1.0, 2.5 * p.voxel_m));
-  if (groups.empty()) return {};
+/// What the prior says the photos of a task would see: the targets in groups, the camera, and
+/// lines of sight on the planning field, where what the prior never saw (inside buildings,
+/// under roofs) is opaque, so no task is credited with seeing through it.
+struct TaskCoverage {
+  std::vector<sweep::TargetGroup> groups;
   sweep::ViewParams vp;
-  vp.camera = camera;
-  vp.range_m = range;
-  vp.theta_t_deg = p.theta_t_deg;
-  vp.near_m = 1.5 * p.voxel_m;
-  vp.standoffs_m.clear();
-  for (const double f : {0.5, 0.35, 0.7, 0.25, 0.15})
-    vp.standoffs_m.push_back(std::max(f * range, clearance + 1.0));
-  vp.min_z_m = area.ground_z_m + clearance + 0.5;
-  vp.max_z_m = recon.plan.altitude_m;
-  // Lines of sight on the planning field: what the prior never saw (inside buildings, under
-  // roofs) is opaque, so neither a sweep nor a view is credited with seeing through it.
-  const sweep::SightTest sight = sweep::field_sight(field, 0.5 * p.voxel_m, vp.near_m);
+  sweep::SightTest sight;
+  double trigger_hz = 1.0;
 
-  // What the sweeps' photos see: a pose every photo period along each sweep.
-  std::vector<sim::CameraPose> poses;
-  for (const auto& s : sweeps) {
-    const double spacing = std::max(0.1, speed_of(s) / p.trigger_hz);
+  /// The camera poses of a sweep: one every photo period (at `speed_mps`), both ends included.
+  void add_poses(const sweep::Sweep& s, double speed_mps, std::vector<sim::CameraPose>& out) const {
+    const double spacing = std::max(0.1, speed_mps / trigger_hz);
     const int n = std::max(2, static_cast<int>(std::ceil(s.length_m() / spacing)) + 1);
     for (int i = 0; i < n; ++i) {
       sim::CameraPose pose;
       pose.position_m = s.entry_m + (s.exit_m - s.entry_m) * (static_cast<double>(i) / (n - 1));
       pose.body_yaw_deg = s.camera_yaw_deg;
       pose.gimbal_pitch_deg = s.gimbal_pitch_deg;
-      poses.push_back(pose);
+      out.push_back(pose);
     }
   }
+};
+
+TaskCoverage task_coverage(const PipelineParams& p, const recon::ReconRun& recon,
+                           const map::DistanceField& field, const recon::Area& area,
+                           const analysis::Targets& targets, double clearance) {
+  TaskCoverage m;
+  const sim::CameraIntrinsics camera = camera_of(p);
+  const double range = p.gsd_m * camera.fx();
+  std::vector<Vec3d> normals(targets.size());
+  for (std::size_t i = 0; i < targets.size(); ++i) normals[i] = targets.normals[i].cast<double>();
+  m.groups = sweep::group_targets(targets.positions, normals, {}, std::max(1.0, 2.5 * p.voxel_m));
+  m.vp.camera = camera;
+  m.vp.range_m = range;
+  m.vp.theta_t_deg = p.theta_t_deg;
+  m.vp.near_m = 1.5 * p.voxel_m;
+  m.vp.standoffs_m.clear();
+  for (const double f : {0.5, 0.35, 0.7, 0.25, 0.15})
+    m.vp.standoffs_m.push_back(std::max(f * range, clearance + 1.0));
+  m.vp.min_z_m = area.ground_z_m + clearance + 0.5;
+  m.vp.max_z_m = recon.plan.altitude_m;
+  m.sight = sweep::field_sight(field, 0.5 * p.voxel_m, m.vp.near_m);
+  m.trigger_hz = p.trigger_hz;
+  return m;
+}
+
+/// Gap views (PipelineParams::gap_views): the target groups that no sweep's photos would see on
+/// the prior get single views by greedy set cover, each flown as a short slow pass (2 m in two
+/// photo periods, so the time-triggered camera shoots there). `speed_of` gives a sweep's speed.
+std::vector<sweep::Sweep> gap_views(const PipelineParams& p, const TaskCoverage& m,
+                                    const map::DistanceField& field,
+                                    const std::vector<sweep::Sweep>& sweeps,
+                                    const std::function<double(const sweep::Sweep&)>& speed_of,
+                                    double clearance, int first_id) {
+  const auto& groups = m.groups;
+  const auto& vp = m.vp;
+  const auto& sight = m.sight;
+  if (groups.empty()) return {};
+  std::vector<sim::CameraPose> poses;
+  for (const auto& s : sweeps) m.add_poses(s, speed_of(s), poses);
   std::vector<std::uint8_t> seen;
   sweep::mark_seen(poses, groups, vp, sight, seen);
   std::vector<std::uint8_t> unseen(groups.size());
@@ -293,14 +310,15 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   r.sweeps.sweeps = fit_ends(std::move(r.sweeps.sweeps));
   if (p.gap_views) {
     t0 = Clock::now();
+    const TaskCoverage model = task_coverage(p, recon, field, area, r.targets, sp.safety_radius_m);
     int next_id = 0;
     for (const auto& s : r.sweeps.sweeps) next_id = std::max(next_id, s.id + 1);
-    const auto views = fit_ends(gap_views(p, recon, field, area, r.targets, r.sweeps.sweeps,
-                                          speed_of, sp.safety_radius_m, next_id));
+    const auto views = fit_ends(
+        gap_views(p, model, field, r.sweeps.sweeps, speed_of, sp.safety_radius_m, next_id));
     r.sweeps.sweeps.insert(r.sweeps.sweeps.end(), views.begin(), views.end());
-    r.stage_seconds["gap_views"] = since(t0);
     say(quiet, "[gap views] %.0f views for targets no sweep sees\n",
         static_cast<double>(views.size()));
+    r.stage_seconds["gap_views"] = since(t0);
   }
   std::vector<vrp::Sweep> vrp_sweeps;
   std::vector<double> sweep_speed;
