@@ -29,7 +29,8 @@ BaselineResult plan_nbv(const PlanningInput& in, const BaselineParams& bp) {
   const analysis::Targets targets = analysis::targets_of(an);
   const double range = range_m(p);
   const double standoff = bp.nbv_standoff_m > 0.0 ? bp.nbv_standoff_m : 0.5 * range;
-  const double clearance = p.safety_radius_m + 0.3, step = 0.5 * p.voxel_m;
+  // The same margin from the prior as ours: the prior's error is the same for every planner.
+  const double clearance = plan_radius_m(p), step = 0.5 * p.voxel_m;
   const double top_z = transit_z_m(in);
   const double free_z = in.area.top_z_m + clearance;  // the operator's stated top
   const Vec3d depot = in.recon->plan.depot;

@@ -199,7 +199,8 @@ BaselineResult plan_orbit(const PlanningInput& in, const BaselineParams& bp) {
   const double standoff = bp.orbit_standoff_m > 0.0 ? bp.orbit_standoff_m : 0.5 * range;
   const double tile = bp.orbit_max_size_m > 0.0 ? bp.orbit_max_size_m : 4.0 * standoff;
   const std::vector<Structure> structures = find_structures(an, in.area, bp, tile);
-  const double clearance = p.safety_radius_m + 0.3, step = 0.5 * p.voxel_m;
+  // The same margin from the prior as ours: the prior's error is the same for every planner.
+  const double clearance = plan_radius_m(p), step = 0.5 * p.voxel_m;
   const double top_z = transit_z_m(in);
   const Vec3d depot = in.recon->plan.depot;
   const double free_z = in.area.top_z_m + clearance;  // the operator's stated top

@@ -215,8 +215,7 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   // The prior is coarse: a corner or a thin edge can lie up to about a voxel closer than its
   // distance field says. Planning keeps this much more than the safety radius, so that the
   // flown clearance to the true scene stays at least the safety radius.
-  const double plan_radius =
-      p.safety_radius_m + std::max(p.plan_inflation_voxels * p.voxel_m, p.plan_inflation_min_m);
+  const double plan_radius = plan_radius_m(p);
   // ---- Analysis, clustering, sweeps: on the map alone.
   auto t0 = Clock::now();
   analysis::AnalysisParams ap;

@@ -58,6 +58,14 @@ struct PipelineParams {
                                        ///< alone decide, so results do not depend on machine load
 };
 
+/// The distance planning keeps from the prior's surfaces: safety_radius_m +
+/// max(plan_inflation_voxels × voxel_m, plan_inflation_min_m) (resolved parameters).
+inline double plan_radius_m(const PipelineParams& p) {
+  const double inflation = p.plan_inflation_voxels * p.voxel_m;
+  return p.safety_radius_m +
+         (inflation > p.plan_inflation_min_m ? inflation : p.plan_inflation_min_m);
+}
+
 /// The defaults as JSON text (every key, with units in the key names).
 std::string dump_params_json(const PipelineParams& params);
 /// Reads a JSON config: keys override `base`. Throws InputError naming the file and the key on
