@@ -467,7 +467,11 @@ recon::ReconRunParams recon_run_params(const PipelineParams& p, const scene::Tri
   rp.seed = p.seed;
   rp.follower_lag_s = p.follower_lag_s;
   rp.tsdf.voxel_size_m = p.voxel_m;
-  rp.tsdf.max_range_m = std::max(100.0, 2.0 * p.gsd_m * camera.fx());
+  // The prior's depth range: beyond it the completed depth's error (noise growing with the
+  // range squared, structures between sparse samples smoothed away) outgrows the planning
+  // margin, and plans on that prior flew into the castle (see PipelineParams::recon_max_range_m).
+  rp.tsdf.max_range_m =
+      p.recon_max_range_m > 0.0 ? p.recon_max_range_m : 2.0 * p.gsd_m * camera.fx();
   return rp;
 }
 

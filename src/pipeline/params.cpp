@@ -50,6 +50,7 @@ const std::vector<Field>& fields() {
       {"recon.speed_mps", &P::recon_speed_mps, 0.1, 30},
       {"recon.accel_mps2", &P::recon_accel_mps2, 0.05, 20},
       {"recon.prior_depth", &P::prior_depth, 0, 0, {"completed", "gt"}},
+      {"recon.max_range_m", &P::recon_max_range_m, 0, 1e4},
       {"sim.follower_lag_s", &P::follower_lag_s, 0, 10},
       {"eval.sample_density_per_m2", &P::sample_density_per_m2, 0, 1e4},
       {"eval.fine_voxel_m", &P::fine_voxel_m, 0.02, 2},

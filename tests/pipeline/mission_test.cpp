@@ -160,6 +160,24 @@ TEST(Mission, GapViewsAddCoverageSafely) {
   EXPECT_GT(with.stage_seconds.at("gap_views"), 0.0);
 }
 
+// The castle: the recon flies 112 m above its lowest ground. Depth from beyond 2 R is too wrong
+// to plan near (with a 100 m range the drones flew into the scene: 5 collisions, 1295 samples
+// inside the safety radius), so it stays out of the prior and every flight keeps the radius.
+TEST(Mission, CastlePriorFromFarDepthStaysSafe) {
+  const auto scene = scene::load_scene(test::shared_dir() / "data" / "meshes" /
+                                       "medieval_castle_village" / "settlementType1.glb");
+  PipelineParams p;
+  p.drones = 4;
+  p.fine_tsdf = false;
+  p.vrp_iterations = 300;
+  const MissionResult r = Mission(p, true).run(scene.mesh);
+  EXPECT_GT(r.recon.plan.altitude_m - r.recon.map.params().max_range_m, 20.0);
+  EXPECT_GT(r.longest_drone_s, 0.0);  // it does fly
+  EXPECT_EQ(r.scores.collisions, 0);
+  EXPECT_EQ(r.scores.safety_violations, 0);
+  EXPECT_GE(r.scores.min_clearance_m, r.params.safety_radius_m);
+}
+
 TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
   const PipelineParams defaults;
   const PipelineParams back = parse_params_json(dump_params_json(defaults), "dump");

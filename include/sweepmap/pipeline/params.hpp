@@ -30,6 +30,11 @@ struct PipelineParams {
   double recon_side_overlap = 0.6, recon_front_overlap = 0.7;
   double recon_speed_mps = 5.0, recon_accel_mps2 = 2.0;
   std::string prior_depth = "completed";  ///< "completed" or "gt"
+  /// Depth beyond this range does not enter the prior, m; 0: 2 R (44.8 m by default). Farther
+  /// depth is too wrong to plan near: with the recon 112 m above the castle's lowest ground, a
+  /// 100 m range gave plans flying into the scene (1295 samples inside the safety radius, 5
+  /// collisions), 60 m 97 samples, 52 m 30, 2 R none.
+  double recon_max_range_m = 0.0;
   // Simulation and scoring
   double follower_lag_s = 0.0;         ///< first-order lag of the position controller
   double sample_density_per_m2 = 0.0;  ///< scoring samples; 0: one per (voxel / 2)²
