@@ -54,9 +54,10 @@ struct PipelineParams {
   double plan_inflation_min_m = 0.5;
   /// Gap views: targets that no sweep's photos would see on the prior get single views, chosen
   /// by greedy set cover and flown as short slow passes (2 m in 2 photo periods). A view is
-  /// added while it sees at least this share of all targets.
+  /// added while it sees at least this share of all targets (0.002 left Delft at 89.2 % with
+  /// 4 drones; 0.0007 reaches 90.4 %, and the bundled city 94.2 % for 39 % more flight).
   bool gap_views = true;
-  double gap_view_min_gain = 0.002;
+  double gap_view_min_gain = 0.0007;
   // Global planner
   std::int64_t vrp_iterations = 3000;  ///< search rounds (deterministic for the seed)
   double vrp_time_limit_s = 0.0;       ///< wall-clock cap on the search, 0 = none: the iterations
