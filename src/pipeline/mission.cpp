@@ -187,7 +187,7 @@ std::vector<sweep::Sweep> gap_views(const PipelineParams& p, const TaskCoverage&
     s.targets = static_cast<std::size_t>(std::lround(targets_seen));
     s.targets_in_view = 1.0;
     s.min_clearance_m = clearance;
-    s.speed_mps = 2.0 * half * p.trigger_hz / 2.0;
+    s.speed_mps = (2.0 * half) / (2.0 / p.trigger_hz);  // the pass in two photo periods
     out.push_back(s);
   }
   return out;
