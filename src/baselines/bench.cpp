@@ -154,6 +154,7 @@ std::vector<BenchRow> bench_scene(const std::string& scene_name, const scene::Tr
     in.analysis = shared_analysis;
     std::vector<eval::TimedCaptures> recon_photos;
     for (const auto& d : recon->plan.drones) recon_photos.push_back({&d.captures, 0.0});
+    const std::vector<DronePlan> recon_audit = audit_recon(recon->plan, world, p);
 
     for (const auto& m : o.methods) {
       if (m == "ours") continue;
@@ -165,7 +166,7 @@ std::vector<BenchRow> bench_scene(const std::string& scene_name, const scene::Tr
       std::vector<eval::TimedCaptures> all = recon_photos;
       for (const auto& d : b.drones) all.push_back({&d.captures, b.recon_time_s});
       MissionScores s = score_photos(mesh, world, p, recon_photos, all, b.mission_time_s, o.quiet);
-      add_audits(s, b.drones);
+      add_audits(s, b.drones, recon_audit);
       BenchRow row;
       row.scene = scene_name;
       row.method = m;

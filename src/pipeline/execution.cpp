@@ -39,6 +39,18 @@ traj::DroneTrajectory trajectory_of(const sim::Flight& flight) {
   return t;
 }
 
+namespace {
+/// Collisions: steps through the mesh, or samples within 5 cm of it.
+int collisions_of(const eval::Validation& audit, const traj::DroneTrajectory& t,
+                  const sim::RayCaster& world) {
+  int n = audit.crossings;
+  for (const auto& s : t.samples) {
+    if (world.closest_point(s.p.cast<float>(), 0.05f).distance_m <= 0.05f) ++n;
+  }
+  return n;
+}
+}  // namespace
+
 void execute(DronePlan& dp, const sim::RayCaster& world, const PipelineParams& p) {
   dp.flight = {};
   dp.captures.clear();
@@ -65,20 +77,38 @@ void execute(DronePlan& dp, const sim::RayCaster& world, const PipelineParams& p
   vp.v_max_mps = p.v_max_mps;
   vp.a_max_mps2 = p.a_max_mps2;
   dp.audit = eval::validate(dp.trajectory, world, vp);
-  // Collisions: steps through the mesh, or samples within 5 cm of it.
-  dp.collisions = dp.audit.crossings;
-  for (const auto& s : dp.trajectory.samples) {
-    if (world.closest_point(s.p.cast<float>(), 0.05f).distance_m <= 0.05f) ++dp.collisions;
-  }
+  dp.collisions = collisions_of(dp.audit, dp.trajectory, world);
 }
 
-void add_audits(MissionScores& scores, const std::vector<DronePlan>& drones) {
-  double min_clearance = std::numeric_limits<double>::infinity();
-  for (const auto& dp : drones) {
+std::vector<DronePlan> audit_recon(const recon::ReconPlan& recon, const sim::RayCaster& world,
+                                   const PipelineParams& p) {
+  std::vector<DronePlan> out;
+  for (const auto& d : recon.drones) {
+    DronePlan dp;
+    dp.id = d.id;
+    dp.trajectory = trajectory_of(d.flight);
     if (dp.trajectory.samples.empty()) continue;
-    min_clearance = std::min(min_clearance, dp.audit.min_clearance_m);
-    scores.safety_violations += dp.audit.clearance_violations;
-    scores.collisions += dp.collisions;
+    eval::ValidationParams vp;
+    vp.safety_radius_m = p.safety_radius_m;
+    vp.v_max_mps = p.recon_speed_mps;
+    vp.a_max_mps2 = p.recon_accel_mps2;
+    dp.audit = eval::validate(dp.trajectory, world, vp);
+    dp.collisions = collisions_of(dp.audit, dp.trajectory, world);
+    out.push_back(std::move(dp));
+  }
+  return out;
+}
+
+void add_audits(MissionScores& scores, const std::vector<DronePlan>& drones,
+                const std::vector<DronePlan>& recon) {
+  double min_clearance = std::numeric_limits<double>::infinity();
+  for (const auto* list : {&drones, &recon}) {
+    for (const auto& dp : *list) {
+      if (dp.trajectory.samples.empty()) continue;
+      min_clearance = std::min(min_clearance, dp.audit.min_clearance_m);
+      scores.safety_violations += dp.audit.clearance_violations;
+      scores.collisions += dp.collisions;
+    }
   }
   scores.min_clearance_m = std::isfinite(min_clearance) ? min_clearance : 0.0;
 }

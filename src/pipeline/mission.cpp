@@ -472,6 +472,10 @@ recon::ReconRunParams recon_run_params(const PipelineParams& p, const scene::Tri
   // margin, and plans on that prior flew into the castle (see PipelineParams::recon_max_range_m).
   rp.tsdf.max_range_m =
       p.recon_max_range_m > 0.0 ? p.recon_max_range_m : 2.0 * p.gsd_m * camera.fx();
+  rp.descent.max_layers = p.recon_descent_layers;
+  rp.descent.clearance_m = p.recon_descent_clearance_m > 0.0
+                               ? p.recon_descent_clearance_m
+                               : std::max(5.0, plan_radius_m(p) + 1.0);
   return rp;
 }
 
@@ -627,7 +631,8 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   }
   for (const auto& d : r.drones) all_photos.push_back({&d.captures, r.recon.plan.recon_time_s});
   r.scores = score_photos(world_mesh, world, p, recon_photos, all_photos, r.mission_time_s, quiet_);
-  add_audits(r.scores, r.drones);
+  r.recon_audit = audit_recon(r.recon.plan, world, p);
+  add_audits(r.scores, r.drones, r.recon_audit);
   r.stage_seconds["evaluate"] = since(t0);
   return r;
 }

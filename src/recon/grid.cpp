@@ -48,24 +48,6 @@ double wrap_deg(double a) {
   return a - 180.0;
 }
 
-/// Closed-form time of a stop-and-go flight through the waypoints (as fly_straight_legs).
-double flight_time_s(const std::vector<sim::Waypoint>& w, const ReconParams& p) {
-  double t = 0.0;
-  double yaw = std::numeric_limits<double>::quiet_NaN();
-  for (std::size_t i = 1; i < w.size(); ++i) {
-    const Vec3d d = w[i].p_m - w[i - 1].p_m;
-    const double len = d.norm();
-    if (len < 1e-9) continue;
-    if (d.head<2>().norm() > 1e-6) {
-      const double heading = rad2deg(std::atan2(d.y(), d.x()));
-      if (!std::isnan(yaw)) t += std::abs(wrap_deg(heading - yaw)) / p.yaw_rate_dps;
-      yaw = heading;
-    }
-    t += sim::leg_time_s(len, p.speed_mps, p.accel_mps2);
-  }
-  return t;
-}
-
 void validate(const Area& area, int drones, const ReconParams& p) {
   if (drones < 1 || drones > 1000) {
     throw InputError("--drones " + std::to_string(drones) + ": must be between 1 and 1000");
@@ -88,6 +70,23 @@ void validate(const Area& area, int drones, const ReconParams& p) {
 }
 
 }  // namespace
+
+double stop_and_go_time_s(const std::vector<sim::Waypoint>& w, const ReconParams& p) {
+  double t = 0.0;
+  double yaw = std::numeric_limits<double>::quiet_NaN();
+  for (std::size_t i = 1; i < w.size(); ++i) {
+    const Vec3d d = w[i].p_m - w[i - 1].p_m;
+    const double len = d.norm();
+    if (len < 1e-9) continue;
+    if (d.head<2>().norm() > 1e-6) {
+      const double heading = rad2deg(std::atan2(d.y(), d.x()));
+      if (!std::isnan(yaw)) t += std::abs(wrap_deg(heading - yaw)) / p.yaw_rate_dps;
+      yaw = heading;
+    }
+    t += sim::leg_time_s(len, p.speed_mps, p.accel_mps2);
+  }
+  return t;
+}
 
 double default_altitude_m(const Area& area, const ReconParams& p) {
   const double range = p.gsd_m * p.camera.fx();
@@ -153,7 +152,8 @@ ReconPlan plan_recon(const Area& area, int drones, const ReconParams& p) {
   // The split estimates each drone's time with the model of the flight it flies.
   auto piece_time = [&](double s0, double s1) {
     const auto wps = piece_waypoints(chain, plan.depot, s0, s1);
-    return smooth ? sim::smooth_path_time_s(wps, lim, plan.turn_radius_m) : flight_time_s(wps, p);
+    return smooth ? sim::smooth_path_time_s(wps, lim, plan.turn_radius_m)
+                  : stop_and_go_time_s(wps, p);
   };
 
   // Min-max split into contiguous pieces: bisection on the makespan T; for a given T each drone

@@ -112,7 +112,7 @@ std::size_t mark_free_above_surfaces(map::TsdfMap& map, const Vec2d& min_xy, con
 
 ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
                    const ReconRunParams& params, Progress* progress) {
-  ReconRun run{plan_recon(area, drones, params.grid), map::TsdfMap(params.tsdf), 0, 0, 0, 0};
+  ReconRun run{plan_recon(area, drones, params.grid), map::TsdfMap(params.tsdf), {}, 0, 0, 0, 0};
   run.map.params().best_view_range_m = run.plan.range_m;
   if (params.carve_no_hit_to_ground) run.map.params().no_hit_floor_z_m = area.ground_z_m;
   if (params.follower_lag_s > 0.0) {
@@ -127,8 +127,8 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
   render_options.max_range_m = static_cast<float>(params.tsdf.max_range_m);
   sim::DepthFrame frame;
   std::uint64_t frame_id = 0;
-  for (const auto& drone : run.plan.drones) {
-    for (const auto& capture : drone.captures) {
+  auto integrate = [&](const std::vector<sim::Capture>& captures, Progress* prog) {
+    for (const auto& capture : captures) {
       auto t0 = std::chrono::steady_clock::now();
       sim::render(world, params.grid.camera, capture.pose, frame, render_options);
       run.render_s += seconds_since(t0);
@@ -140,21 +140,84 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
       run.map.integrate(depth);
       run.integrate_s += seconds_since(t0);
       ++run.frames;
-      if (progress) progress->advance();
+      if (prog) prog->advance();
     }
-  }
+  };
+  // What the flights themselves tell: the air they flew through, and above the seen tops.
+  auto mark_known_free = [&](const std::vector<const sim::Flight*>& flights) {
+    for (const sim::Flight* f : flights) mark_flown_free(run.map, *f, params.flown_free_radius_m);
+    if (params.free_above_surfaces) {
+      const Vec2d margin(10.0, 10.0);
+      mark_free_above_surfaces(run.map, area.min_xy - margin, area.max_xy + margin,
+                               area.ground_z_m - 1.0, run.plan.altitude_m);
+    }
+  };
+  std::vector<const sim::Flight*> flights;
   for (const auto& drone : run.plan.drones) {
-    mark_flown_free(run.map, drone.flight, params.flown_free_radius_m);
+    integrate(drone.captures, progress);
+    flights.push_back(&drone.flight);
   }
-  if (params.free_above_surfaces) {
-    const Vec2d margin(10.0, 10.0);
-    mark_free_above_surfaces(run.map, area.min_xy - margin, area.max_xy + margin,
-                             area.ground_z_m - 1.0, run.plan.altitude_m);
-  }
+  mark_known_free(flights);
   if (params.free_above_top && run.plan.altitude_m > area.top_z_m + 1.0) {
     const Vec3d margin(10.0, 10.0, 0.0);
     mark_box_free(run.map, Vec3d(area.min_xy.x(), area.min_xy.y(), area.top_z_m + 1.0) - margin,
                   Vec3d(area.max_xy.x(), area.max_xy.y(), run.plan.altitude_m + 10.0) + margin);
+  }
+
+  // Descent layers, each planned on the map as the layers above left it.
+  const DescentParams& dp = params.descent;
+  const double lowest = area.ground_z_m + 0.8 * run.plan.range_m;
+  const double step = dp.step_m > 0.0 ? dp.step_m : 0.6 * params.tsdf.max_range_m;
+  const sim::LegLimits lim{params.grid.speed_mps, params.grid.accel_mps2, params.grid.yaw_rate_dps,
+                           params.grid.sample_hz};
+  double altitude = run.plan.altitude_m;
+  for (int k = 0; k < dp.max_layers; ++k) {
+    const double next = std::max(altitude - step, lowest);
+    if (next > altitude - 1.0) break;
+    altitude = next;
+    DescentLayer layer = plan_descent_layer(run.map, area, run.plan, next, params.tsdf.max_range_m,
+                                            drones, params.grid, dp);
+    if (layer.stretches.empty()) break;  // nothing clear here: nothing lower is reachable
+    std::vector<sim::Flight> layer_flights(drones);
+    std::vector<std::vector<sim::Capture>> layer_captures(drones);
+    std::size_t count = 0;
+    for (int d = 0; d < drones; ++d) {
+      if (layer.waypoints[d].empty()) continue;
+      layer_flights[d] = sim::fly_straight_legs(layer.waypoints[d], lim);
+      if (params.follower_lag_s > 0.0)
+        layer_flights[d] = sim::follow(layer_flights[d], params.follower_lag_s);
+      layer_captures[d] = sim::trigger_by_distance(layer_flights[d], layer.trigger_spacing_m);
+      count += layer_captures[d].size();
+    }
+    {
+      Progress layer_progress("recon descent to " + std::to_string(static_cast<int>(next)) + " m",
+                              count, !progress || progress->quiet());
+      for (int d = 0; d < drones; ++d) integrate(layer_captures[d], &layer_progress);
+    }
+    flights.clear();
+    for (int d = 0; d < drones; ++d) {
+      if (layer_flights[d].samples.empty()) continue;
+      // Appended to the drone's recon, after its earlier flights.
+      DroneRecon& dr = run.plan.drones[d];
+      const double t0 = dr.flight.duration_s();
+      for (auto c : layer_captures[d]) {
+        c.t_s += t0;
+        dr.captures.push_back(c);
+      }
+      const bool skip_first = !dr.flight.samples.empty();
+      for (std::size_t i = skip_first ? 1 : 0; i < layer_flights[d].samples.size(); ++i) {
+        sim::FlightSample smp = layer_flights[d].samples[i];
+        smp.t_s += t0;
+        dr.flight.samples.push_back(smp);
+      }
+      dr.waypoints.insert(dr.waypoints.end(), layer.waypoints[d].begin(), layer.waypoints[d].end());
+      dr.length_m = dr.flight.length_m();
+      dr.time_s = dr.flight.duration_s();
+      run.plan.recon_time_s = std::max(run.plan.recon_time_s, dr.time_s);
+      flights.push_back(&layer_flights[d]);
+    }
+    mark_known_free(flights);
+    run.descent.push_back(std::move(layer));
   }
   return run;
 }

@@ -31,6 +31,8 @@ class Progress {
     print(done, now, false);
   }
 
+  bool quiet() const { return quiet_; }
+
   /// Prints the closing line once (also called by the destructor).
   void finish() {
     if (quiet_ || finished_.exchange(true)) return;

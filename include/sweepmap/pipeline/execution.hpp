@@ -13,6 +13,7 @@
 #include <sweepmap/eval/surface_samples.hpp>
 #include <sweepmap/eval/trajectory_audit.hpp>
 #include <sweepmap/pipeline/params.hpp>
+#include <sweepmap/recon/grid.hpp>
 #include <sweepmap/scene/mesh.hpp>
 #include <sweepmap/sim/camera_model.hpp>
 #include <sweepmap/sim/flight.hpp>
@@ -72,7 +73,15 @@ MissionScores score_photos(const scene::TriangleMesh& mesh, const sim::RayCaster
                            const std::vector<eval::TimedCaptures>& all_photos, double end_s,
                            bool quiet = true);
 
-/// Adds the drones' audits to `scores`: minimum clearance, violations and collisions.
-void add_audits(MissionScores& scores, const std::vector<DronePlan>& drones);
+/// The recon flights (every layer) audited against the ground truth like the drones' trajectories
+/// (clearance, collisions; limits at the recon's speed): one DronePlan per drone with trajectory,
+/// audit and collisions filled (no photos: the recon's are scored on their own).
+std::vector<DronePlan> audit_recon(const recon::ReconPlan& recon, const sim::RayCaster& world,
+                                   const PipelineParams& params);
+
+/// Adds the audits of the drones' plans and of the recon flights to `scores`: minimum clearance,
+/// violations and collisions.
+void add_audits(MissionScores& scores, const std::vector<DronePlan>& drones,
+                const std::vector<DronePlan>& recon = {});
 
 }  // namespace sweepmap

@@ -49,13 +49,14 @@ struct MissionResult {
   recon::ReconRun recon;
   std::shared_ptr<map::Esdf> esdf;  ///< distances to the prior's surfaces (analysis)
   std::shared_ptr<map::Esdf>
-      plan_esdf;                   ///< the same, unknown space counting as a surface (planning)
-  analysis::Analysis analysis;     ///< round 1
-  analysis::Targets targets;       ///< round 1
-  cluster::Clustering clustering;  ///< round 1
-  sweep::SweepSet sweeps;          ///< every round's (ids unique)
-  vrp::SweepRouting routing;       ///< round 1 (makespan and bound summed over rounds)
-  std::vector<DronePlan> drones;   ///< every round's flight, one after the other
+      plan_esdf;                       ///< the same, unknown space counting as a surface (planning)
+  analysis::Analysis analysis;         ///< round 1
+  analysis::Targets targets;           ///< round 1
+  cluster::Clustering clustering;      ///< round 1
+  sweep::SweepSet sweeps;              ///< every round's (ids unique)
+  vrp::SweepRouting routing;           ///< round 1 (makespan and bound summed over rounds)
+  std::vector<DronePlan> drones;       ///< every round's flight, one after the other
+  std::vector<DronePlan> recon_audit;  ///< the recon flights audited against the truth
   std::vector<RoundSummary> rounds;
   MissionScores scores;
   double mission_time_s = 0.0;  ///< recon + the longest drone

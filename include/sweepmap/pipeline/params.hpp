@@ -35,6 +35,15 @@ struct PipelineParams {
   /// 100 m range gave plans flying into the scene (1295 samples inside the safety radius, 5
   /// collisions), 60 m 97 samples, 52 m 30, 2 R none.
   double recon_max_range_m = 0.0;
+  /// Descent layers (recon/descent.hpp): lower nadir grids where the first saw no ground, each
+  /// 0.6 × the depth range lower, never below ground + 0.8 R; 0 (the default) flies none.
+  /// Experimental: the recon flights keep clear, but on the castle (4 layers: 6.9 % → 44.6 %
+  /// coverage with 4 drones) the sweeps planned on the deeper prior flew under an open terrain
+  /// edge (304 samples inside the radius, 5 collisions): the prior is not yet safe to plan near.
+  int recon_descent_layers = 0;
+  /// Distance the descent flights keep from surfaces and unknown space in the prior, m; 0:
+  /// max(5 m, the planning radius + 1 m).
+  double recon_descent_clearance_m = 0.0;
   // Simulation and scoring
   double follower_lag_s = 0.0;         ///< first-order lag of the position controller
   double sample_density_per_m2 = 0.0;  ///< scoring samples; 0: one per (voxel / 2)²

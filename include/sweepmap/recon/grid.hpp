@@ -105,6 +105,10 @@ inline double default_voxel_m(double max_extent_m) {
   return max_extent_m <= 100.0 ? 0.2 : (max_extent_m <= 300.0 ? 0.5 : 0.7);
 }
 
+/// Closed-form time of a stop-and-go flight through the waypoints, as sim::fly_straight_legs
+/// flies it (rest-to-rest legs, turns in place at the yaw rate).
+double stop_and_go_time_s(const std::vector<sim::Waypoint>& waypoints, const ReconParams& params);
+
 /// Default altitude (DESIGN §2 Resolution): the higher of ground + 0.8·R and top + margin.
 double default_altitude_m(const Area& area, const ReconParams& params);
 

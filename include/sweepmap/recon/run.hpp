@@ -7,6 +7,7 @@
 
 #include <sweepmap/core/progress.hpp>
 #include <sweepmap/map/tsdf.hpp>
+#include <sweepmap/recon/descent.hpp>
 #include <sweepmap/recon/grid.hpp>
 #include <sweepmap/recon/prior_depth.hpp>
 
@@ -36,12 +37,16 @@ struct ReconRunParams {
   /// Photo pixels that saw nothing carve free space down to the stated ground (Area::ground_z_m)
   /// instead of only the TSDF's short no-hit range.
   bool carve_no_hit_to_ground = true;
+  /// Lower grids flown after the first where it saw no ground (see descent.hpp); their flights
+  /// and photos are appended to each drone's recon.
+  DescentParams descent;
   std::uint64_t seed = 1;
 };
 
 struct ReconRun {
   ReconPlan plan;
   map::TsdfMap map;
+  std::vector<DescentLayer> descent;  ///< the descent layers flown, top down
   std::size_t frames = 0;
   double render_s = 0.0, depth_s = 0.0, integrate_s = 0.0;  ///< wall time per step
 };
