@@ -64,7 +64,8 @@ void mark_box_free(map::TsdfMap& map, const Vec3d& min, const Vec3d& max) {
 }
 
 std::size_t mark_free_above_surfaces(map::TsdfMap& map, const Vec2d& min_xy, const Vec2d& max_xy,
-                                     double floor_z_m, double ceiling_z_m) {
+                                     double floor_z_m, double ceiling_z_m, bool rays_from_above) {
+  const bool lowest_free_rule = rays_from_above;
   if (!(ceiling_z_m > floor_z_m)) return 0;
   auto& layer = map.layer();
   const double v = map.voxel_size();
@@ -86,9 +87,13 @@ std::size_t mark_free_above_surfaces(map::TsdfMap& map, const Vec2d& min_xy, con
       int from = top + 2;
       if (top == std::numeric_limits<int>::min()) {
         // No surface seen in the column (beyond the scene's edge, or where the photos saw only
-        // air): above the lowest free voxel seen in it, nothing stands either.
+        // air): above the lowest free voxel seen in it, nothing stands either — when every ray
+        // came from above the scene's top. Rays of a lower grid may have seen free air from the
+        // side, under a surface no camera saw (past a cliff's edge): then only the air above the
+        // highest voxel seen, between the cameras, is free.
         from = std::numeric_limits<int>::min();
-        for (int z = lo.z(); z <= hi.z(); ++z) {
+        for (int k = 0; k <= hi.z() - lo.z(); ++k) {
+          const int z = lowest_free_rule ? lo.z() + k : hi.z() - k;
           const map::TsdfVoxel* voxel = layer.find_voxel(Vec3i(x, y, z));
           if (voxel && voxel->observed()) {
             from = z + 1;
@@ -144,12 +149,12 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
     }
   };
   // What the flights themselves tell: the air they flew through, and above the seen tops.
-  auto mark_known_free = [&](const std::vector<const sim::Flight*>& flights) {
+  auto mark_known_free = [&](const std::vector<const sim::Flight*>& flights, bool from_above) {
     for (const sim::Flight* f : flights) mark_flown_free(run.map, *f, params.flown_free_radius_m);
     if (params.free_above_surfaces) {
       const Vec2d margin(10.0, 10.0);
       mark_free_above_surfaces(run.map, area.min_xy - margin, area.max_xy + margin,
-                               area.ground_z_m - 1.0, run.plan.altitude_m);
+                               area.ground_z_m - 1.0, run.plan.altitude_m, from_above);
     }
   };
   std::vector<const sim::Flight*> flights;
@@ -157,7 +162,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
     integrate(drone.captures, progress);
     flights.push_back(&drone.flight);
   }
-  mark_known_free(flights);
+  mark_known_free(flights, true);
   if (params.free_above_top && run.plan.altitude_m > area.top_z_m + 1.0) {
     const Vec3d margin(10.0, 10.0, 0.0);
     mark_box_free(run.map, Vec3d(area.min_xy.x(), area.min_xy.y(), area.top_z_m + 1.0) - margin,
@@ -216,7 +221,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
       run.plan.recon_time_s = std::max(run.plan.recon_time_s, dr.time_s);
       flights.push_back(&layer_flights[d]);
     }
-    mark_known_free(flights);
+    mark_known_free(flights, false);
     run.descent.push_back(std::move(layer));
   }
   return run;

@@ -36,11 +36,10 @@ struct PipelineParams {
   /// collisions), 60 m 97 samples, 52 m 30, 2 R none.
   double recon_max_range_m = 0.0;
   /// Descent layers (recon/descent.hpp): lower nadir grids where the first saw no ground, each
-  /// 0.6 × the depth range lower, never below ground + 0.8 R; 0 (the default) flies none.
-  /// Experimental: the recon flights keep clear, but on the castle (4 layers: 6.9 % → 44.6 %
-  /// coverage with 4 drones) the sweeps planned on the deeper prior flew under an open terrain
-  /// edge (304 samples inside the radius, 5 collisions): the prior is not yet safe to plan near.
-  int recon_descent_layers = 0;
+  /// 0.6 × the depth range lower, never below ground + 0.8 R; 0 flies none. Only scenes much
+  /// taller than R get any: with 4 drones the castle's coverage went from 6.9 % to 39.6 % and the
+  /// bundled city's from 94.2 % to 97.2 %, both still safe.
+  int recon_descent_layers = 4;
   /// Distance the descent flights keep from surfaces and unknown space in the prior, m; 0:
   /// max(5 m, the planning radius + 1 m).
   double recon_descent_clearance_m = 0.0;

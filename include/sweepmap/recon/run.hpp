@@ -31,8 +31,9 @@ struct ReconRunParams {
   /// voxels of each map column above the highest surface the recon saw in it (from 2 voxels
   /// above that surface up to the recon altitude) are free: nothing floats above what a camera
   /// looking down saw as the top (the 2.5-D assumption of elevation maps). A column where no
-  /// surface was seen is free above the lowest free voxel seen in it; a column where nothing was
-  /// seen, and the space under overhangs, stay unknown.
+  /// surface was seen is free above the lowest free voxel seen in it (above the highest voxel
+  /// seen, after descent layers); a column where nothing was seen, and the space under
+  /// overhangs, stay unknown.
   bool free_above_surfaces = true;
   /// Photo pixels that saw nothing carve free space down to the stated ground (Area::ground_z_m)
   /// instead of only the TSDF's short no-hit range.
@@ -62,10 +63,12 @@ void mark_box_free(map::TsdfMap& map, const Vec3d& min, const Vec3d& max);
 /// Marks free the unobserved voxels of every column of [min_xy, max_xy] from 2 voxels above the
 /// highest surface voxel the map observed in it (|distance| or behind within a voxel) up to
 /// `ceiling_z_m`; in a column with no observed surface between `floor_z_m` and the ceiling, from
-/// above the lowest voxel observed (free) in it; a column with nothing observed is left as it
-/// is. Returns the number of voxels marked.
+/// above the lowest voxel observed (free) in it when `rays_from_above` (every photo was taken
+/// above the scene's top), else from above the highest; a column with nothing observed is left
+/// as it is. Returns the number of voxels marked.
 std::size_t mark_free_above_surfaces(map::TsdfMap& map, const Vec2d& min_xy, const Vec2d& max_xy,
-                                     double floor_z_m, double ceiling_z_m);
+                                     double floor_z_m, double ceiling_z_m,
+                                     bool rays_from_above = true);
 
 /// Runs the recon. The TSDF's best-view range defaults to the grid's R; the map is in the
 /// world's (mesh-local) frame.
