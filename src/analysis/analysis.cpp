@@ -10,12 +10,12 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <numeric>
 #include <optional>
 #include <span>
-#include <unordered_map>
 
 namespace sweepmap::analysis {
 namespace {
@@ -30,33 +30,76 @@ enum : std::uint8_t { kMissing = 0, kUnobserved = 1, kFree = 2, kOccupied = 3 };
 
 using BlockStates = std::array<std::uint8_t, map::kBlockVoxels>;
 
-/// Every allocated block of the TSDF with its voxels' states (one byte each) and what it holds,
-/// computed once in parallel: the windows around a block then copy bytes instead of reading
-/// every neighbour's voxels again, and the neighbours are found in one hash.
+/// Block index → position in a sorted key array, by open addressing (linear probing): the
+/// neighbour tables below make a few hundred thousand look-ups, which a node-based hash map
+/// pays for in cache misses.
+class BlockIndex {
+ public:
+  explicit BlockIndex(const std::vector<Vec3i>& keys) {
+    int bits = 4;
+    while ((std::size_t{1} << bits) < 2 * keys.size()) ++bits;
+    shift_ = 64 - bits;
+    mask_ = (std::size_t{1} << bits) - 1;
+    slots_.assign(mask_ + 1, Slot{Vec3i::Zero(), -1});
+    for (std::size_t k = 0; k < keys.size(); ++k) {
+      std::size_t h = home(keys[k]);
+      while (slots_[h].value >= 0) h = (h + 1) & mask_;
+      slots_[h] = {keys[k], static_cast<std::int32_t>(k)};
+    }
+  }
+  std::int32_t find(const Vec3i& b) const {
+    for (std::size_t h = home(b);; h = (h + 1) & mask_) {
+      const Slot& s = slots_[h];
+      if (s.value < 0) return -1;
+      if (s.key == b) return s.value;
+    }
+  }
+
+ private:
+  struct Slot {
+    Vec3i key;
+    std::int32_t value;
+  };
+  /// The top bits of a multiplicative hash: neighbouring blocks land far apart.
+  std::size_t home(const Vec3i& b) const {
+    const std::uint64_t h =
+        (static_cast<std::uint64_t>(static_cast<std::uint32_t>(b.x())) |
+         static_cast<std::uint64_t>(static_cast<std::uint32_t>(b.y()) & 0x1FFFFF) << 21 |
+         static_cast<std::uint64_t>(static_cast<std::uint32_t>(b.z()) & 0x1FFFFF) << 42) *
+        0x9E3779B97F4A7C15ull;
+    return static_cast<std::size_t>(h >> shift_);
+  }
+  std::vector<Slot> slots_;
+  std::size_t mask_ = 0;
+  int shift_ = 60;
+};
+
+/// Every allocated block of the TSDF with its voxels' states (one byte each), what it holds
+/// and its 3³ neighbours, computed once in parallel: the windows around a block then copy bytes
+/// instead of reading every neighbour's voxels again, and no later step hashes a block index.
 struct BlockTable {
   std::vector<Vec3i> keys;  ///< sorted (z, y, x)
   std::vector<const BlockT*> blocks;
   std::vector<BlockStates> states;
   std::vector<std::uint16_t> unobserved;  ///< unobserved voxels per block
+  std::vector<std::uint16_t> free;        ///< free voxels (4.3) per block
   std::vector<std::uint8_t> surface;      ///< per block: a voxel with |d| < v_s is observed
-  std::unordered_map<Vec3i, std::uint32_t, map::IndexHash> where;
+  /// The 3³ blocks around block k (slot (dx + 1) + 3·((dy + 1) + 3·(dz + 1))), −1: missing.
+  std::vector<std::array<std::int32_t, 27>> neighbours;
+  BlockIndex where;
 
-  BlockTable(const TsdfLayer& layer, float vs) : keys(layer.sorted_block_indices()) {
+  BlockTable(const TsdfLayer& layer, float vs) : where(sorted_keys(layer, keys, blocks)) {
     const std::size_t n = keys.size();
-    blocks.resize(n);
     states.resize(n);
     unobserved.assign(n, 0);
+    free.assign(n, 0);
     surface.assign(n, 0);
-    where.reserve(n);
-    for (std::size_t k = 0; k < n; ++k) {
-      blocks[k] = layer.find_block(keys[k]);
-      where.emplace(keys[k], static_cast<std::uint32_t>(k));
-    }
+    neighbours.resize(n);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         for (std::size_t k = r.begin(); k < r.end(); ++k) {
                           const BlockT& blk = *blocks[k];
-                          int unobs = 0;
+                          int unobs = 0, nfree = 0;
                           bool surf = false;
                           for (int i = 0; i < map::kBlockVoxels; ++i) {
                             const TsdfVoxel& v = blk.at(i);
@@ -66,16 +109,41 @@ struct BlockTable {
                               surf = surf || std::abs(v.distance_m) < vs;
                             }
                             unobs += st == kUnobserved;
+                            nfree += st == kFree;
                             states[k][i] = st;
                           }
                           unobserved[k] = static_cast<std::uint16_t>(unobs);
+                          free[k] = static_cast<std::uint16_t>(nfree);
                           surface[k] = surf;
+                          for (int dz = -1; dz <= 1; ++dz)
+                            for (int dy = -1; dy <= 1; ++dy)
+                              for (int dx = -1; dx <= 1; ++dx)
+                                neighbours[k][(dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1))] =
+                                    where.find(keys[k] + Vec3i(dx, dy, dz));
                         }
                       });
   }
-  std::int32_t find(const Vec3i& b) const {
-    const auto it = where.find(b);
-    return it == where.end() ? -1 : static_cast<std::int32_t>(it->second);
+  std::int32_t find(const Vec3i& b) const { return where.find(b); }
+
+ private:
+  /// Fills `keys` (sorted) and `blocks` from the layer in one pass over its map.
+  static const std::vector<Vec3i>& sorted_keys(const TsdfLayer& layer, std::vector<Vec3i>& keys,
+                                               std::vector<const BlockT*>& blocks) {
+    std::vector<std::pair<Vec3i, const BlockT*>> all;
+    all.reserve(layer.num_blocks());
+    for (const auto& [b, ptr] : layer.blocks()) all.emplace_back(b, ptr.get());
+    tbb::parallel_sort(all.begin(), all.end(), [](const auto& a, const auto& c) {
+      if (a.first.z() != c.first.z()) return a.first.z() < c.first.z();
+      if (a.first.y() != c.first.y()) return a.first.y() < c.first.y();
+      return a.first.x() < c.first.x();
+    });
+    keys.resize(all.size());
+    blocks.resize(all.size());
+    for (std::size_t k = 0; k < all.size(); ++k) {
+      keys[k] = all[k].first;
+      blocks[k] = all[k].second;
+    }
+    return keys;
   }
 };
 
@@ -84,15 +152,12 @@ struct Neighbourhood {
   std::array<const BlockT*, 27> blocks{};
   std::array<const BlockStates*, 27> states{};
   Vec3i centre;
-  Neighbourhood(const BlockTable& table, const Vec3i& b) : centre(b) {
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int slot = (dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1));
-          const std::int32_t k = table.find(b + Vec3i(dx, dy, dz));
-          blocks[slot] = k >= 0 ? table.blocks[k] : nullptr;
-          states[slot] = k >= 0 ? &table.states[k] : nullptr;
-        }
+  Neighbourhood(const BlockTable& table, std::size_t k) : centre(table.keys[k]) {
+    for (int slot = 0; slot < 27; ++slot) {
+      const std::int32_t j = table.neighbours[k][slot];
+      blocks[slot] = j >= 0 ? table.blocks[j] : nullptr;
+      states[slot] = j >= 0 ? &table.states[j] : nullptr;
+    }
   }
   /// Voxel at local coordinates (−8..15 per axis) relative to the centre block; nullptr when the
   /// block is missing.
@@ -113,13 +178,6 @@ struct Entry {
   VoxelKind kind;
 };
 
-/// An unobserved voxel in a block that was never allocated, seen from a free neighbour.
-struct Orphan {
-  Vec3i g;
-  Vec3f dir;  ///< towards the free neighbour (unit)
-  float esdf_m;
-};
-
 bool index_less(const Vec3i& a, const Vec3i& c) {
   if (a.z() != c.z()) return a.z() < c.z();
   if (a.y() != c.y()) return a.y() < c.y();
@@ -128,12 +186,17 @@ bool index_less(const Vec3i& a, const Vec3i& c) {
 
 struct BlockResult {
   std::vector<Entry> entries;
-  std::vector<Orphan> orphans;
-  std::size_t free = 0, no_normal = 0;
+  /// Unobserved voxels in never-allocated blocks next to a free voxel of this block whose ESDF
+  /// distance is within the surface gap (the orphans that can count; see add_orphans).
+  std::vector<Vec3i> orphans;
+  std::size_t no_normal = 0;
 };
 
 struct Context {
   const BlockTable* table;
+  /// The ESDF block at each TSDF block of the table (nullptr: none); empty when the ESDF has
+  /// blocks the TSDF has not (then the ESDF's own hash is asked).
+  std::vector<const map::EsdfLayer::BlockT*> esdf_blocks;
   const map::TsdfMap& tsdf;
   const map::Esdf& esdf;
   const AnalysisParams& p;
@@ -142,9 +205,10 @@ struct Context {
   double gap_m;
   int pad;       ///< padding of the state window: the unobserved-normal radius
   int esdf_pad;  ///< padding of the ESDF window: the normal radius + 1 (0: use the ESDF)
-  /// UnobservedNormal::MeanDirection: the stencil's offsets in the state window and their unit
-  /// directions (FreeMoment needs none: it sums rows of the window).
-  std::vector<std::pair<int, Vec3f>> stencil;
+  /// UnobservedNormal::MeanDirection: the unit direction of every offset of the (2r+1)³
+  /// stencil, r = pad, at (dx + r) + (2r + 1)·((dy + r) + (2r + 1)·(dz + r)) (FreeMoment needs
+  /// none: it sums rows of the window).
+  std::vector<Vec3f> stencil;
 };
 
 bool in_region(const Context& c, const Vec3i& g) {
@@ -187,7 +251,21 @@ struct Scratch {
   /// Per x-row of the state window: prefix sums of the free voxels and of their x (window
   /// coordinates), stride side + 1 (FreeMoment normals).
   std::vector<std::int32_t> row_count, row_x;
+  /// Per x-row of the state window: bit x set when the cell is free (MeanDirection normals).
+  std::vector<std::uint32_t> free_bits;
 };
+
+/// s.free_bits from the state window (side ≤ 24 cells a row).
+void free_row_bits(Scratch& s, int side) {
+  const std::size_t rows = static_cast<std::size_t>(side) * side;
+  s.free_bits.resize(rows);
+  for (std::size_t r = 0; r < rows; ++r) {
+    const std::uint8_t* st = &s.state[r * side];
+    std::uint32_t bits = 0;
+    for (int x = 0; x < side; ++x) bits |= static_cast<std::uint32_t>(st[x] == kFree) << x;
+    s.free_bits[r] = bits;
+  }
+}
 
 /// Prefix sums along x of the free voxels of the state window, for free_moment().
 void free_row_sums(Scratch& s, int side) {
@@ -294,10 +372,23 @@ void classify_surface(const Context& c, const TsdfVoxel& v, const Vec3i& g,
       {g, n->cast<float>(), well ? VoxelKind::WellObserved : VoxelKind::PoorlyObserved});
 }
 
-/// Orphaned unobserved neighbours of a free voxel on the block's border (in missing blocks).
+/// Unobserved neighbours, in never-allocated blocks, of a free voxel on the block's border
+/// ("orphans"), when the voxel's ESDF distance is within the surface gap. An orphan counts only
+/// when one of its free neighbours is that near a surface (4.4 with the gap rule), so the far
+/// ones (the edge of the carved frustum high in the air, most of them) are not listed here;
+/// add_orphans() gathers the directions of all free neighbours of those that are.
 void add_border_orphans(const Context& c, const Neighbourhood& nb, const Vec3i& l, const Vec3i& g,
                         const float* esdf_window, int esdf_side, int esdf_pad, BlockResult& out) {
-  float e = -1.f;
+  float e;
+  if (esdf_window) {
+    const float w = esdf_window[(l.x() + esdf_pad) +
+                                esdf_side * ((l.y() + esdf_pad) + esdf_side * (l.z() + esdf_pad))];
+    e = std::isnan(w) ? std::numeric_limits<float>::infinity() : w;
+  } else {
+    const auto d = c.esdf.voxel_distance(g);
+    e = d ? static_cast<float>(*d) : std::numeric_limits<float>::infinity();
+  }
+  if (!(e <= c.gap_m)) return;
   for (int dz = -1; dz <= 1; ++dz)
     for (int dy = -1; dy <= 1; ++dy)
       for (int dx = -1; dx <= 1; ++dx) {
@@ -306,18 +397,7 @@ void add_border_orphans(const Context& c, const Neighbourhood& nb, const Vec3i& 
         const bool outside =
             x < 0 || y < 0 || z < 0 || x >= kBlockSide || y >= kBlockSide || z >= kBlockSide;
         if (!outside || nb.at(x, y, z)) continue;
-        if (e < 0.f) {
-          if (esdf_window) {
-            const float w =
-                esdf_window[(l.x() + esdf_pad) +
-                            esdf_side * ((l.y() + esdf_pad) + esdf_side * (l.z() + esdf_pad))];
-            e = std::isnan(w) ? std::numeric_limits<float>::infinity() : w;
-          } else {
-            const auto d = c.esdf.voxel_distance(g);
-            e = d ? static_cast<float>(*d) : std::numeric_limits<float>::infinity();
-          }
-        }
-        out.orphans.push_back({g + Vec3i(dx, dy, dz), Vec3f(-dx, -dy, -dz).normalized(), e});
+        out.orphans.push_back(g + Vec3i(dx, dy, dz));
       }
 }
 
@@ -329,7 +409,7 @@ Scratch& thread_scratch() {
 void analyse_block(const Context& c, std::size_t k, BlockResult& out) {
   const BlockTable& table = *c.table;
   const Vec3i& b = table.keys[k];
-  const Neighbourhood nb(table, b);
+  const Neighbourhood nb(table, k);
   const BlockT& blk = *nb.blocks[13];
   const Vec3i base = b * kBlockSide;
   const float vs = static_cast<float>(c.vs);
@@ -339,11 +419,9 @@ void analyse_block(const Context& c, std::size_t k, BlockResult& out) {
   bool all_neighbours = true;
   for (const BlockT* p : nb.blocks) all_neighbours = all_neighbours && p;
 
-  // Fast path: free space and inside, all neighbours present: nothing to classify.
-  if (!surface && !unobserved && all_neighbours) {
-    for (int i = 0; i < map::kBlockVoxels; ++i) out.free += blk.at(i).distance_m > vs;
-    return;
-  }
+  // Fast path: free space and inside, all neighbours present: nothing to classify (the free
+  // voxels were counted by the table).
+  if (!surface && !unobserved && all_neighbours) return;
 
   Scratch& s = thread_scratch();
   const int pad = c.pad, side = kBlockSide + 2 * pad;
@@ -356,11 +434,18 @@ void analyse_block(const Context& c, std::size_t k, BlockResult& out) {
   const bool esdf_window = epad > 0;
   if (esdf_window) {
     std::array<const map::EsdfLayer::BlockT*, 27> eb{};
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx)
-          eb[(dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1))] =
-              c.esdf.layer().find_block(b + Vec3i(dx, dy, dz));
+    if (!c.esdf_blocks.empty()) {
+      for (int slot = 0; slot < 27; ++slot) {
+        const std::int32_t j = table.neighbours[k][slot];
+        eb[slot] = j >= 0 ? c.esdf_blocks[j] : nullptr;
+      }
+    } else {
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx)
+            eb[(dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1))] =
+                c.esdf.layer().find_block(b + Vec3i(dx, dy, dz));
+    }
     fill_window(eb, epad, s.esdf, [](const map::EsdfLayer::BlockT* p, int lin) {
       return p ? p->at(lin).distance_m : std::numeric_limits<float>::quiet_NaN();
     });
@@ -388,6 +473,7 @@ void analyse_block(const Context& c, std::size_t k, BlockResult& out) {
   // dilation of the free voxels (cheaper than 26 probes per voxel).
   std::span<const std::uint8_t> near_free;
   bool row_sums = false;  // free_row_sums() done for this block
+  bool row_bits = false;  // free_row_bits() done for this block
   if (unobserved_count > 128) {
     dilate_free(s, pad, side);
     near_free = s.near_free;
@@ -425,7 +511,6 @@ void analyse_block(const Context& c, std::size_t k, BlockResult& out) {
         continue;
       }
       if (v.distance_m <= vs) continue;
-      ++out.free;
       // Border voxels look into missing blocks for orphaned unobserved neighbours.
       if (all_neighbours) continue;
       const bool border = (l.array() == 0).any() || (l.array() == kBlockSide - 1).any();
@@ -459,31 +544,66 @@ void analyse_block(const Context& c, std::size_t k, BlockResult& out) {
       }
       dir = free_moment(s, side, pad, l.x() + pad, l.y() + pad, l.z() + pad);
     } else {
-      for (const auto& [offset, unit] : c.stencil)
-        dir += unit * static_cast<float>(s.state[wi + offset] == kFree);
+      // Σ over the free cells of the stencil, in its order (dz, dy, then dx ascending): the
+      // same sum as over all cells with the others weighted 0, without visiting them.
+      if (!row_bits) {
+        free_row_bits(s, side);
+        row_bits = true;
+      }
+      const int r = pad, w = 2 * r + 1;
+      const std::uint32_t window = (1u << w) - 1u;
+      const Vec3f* unit = c.stencil.data();
+      for (int dz = -r; dz <= r; ++dz)
+        for (int dy = -r; dy <= r; ++dy, unit += w) {
+          // Row (y + dy, z + dz) of the window, cells x − r .. x + r (window x = l.x + pad + dx).
+          std::uint32_t bits =
+              (s.free_bits[(l.y() + pad + dy) + side * (l.z() + pad + dz)] >> l.x()) & window;
+          if (!dy && !dz) bits &= ~(1u << r);  // not the voxel itself
+          while (bits) {
+            const int j = std::countr_zero(bits);
+            bits &= bits - 1;
+            dir += unit[j];
+          }
+        }
     }
     if (dir.squaredNorm() < 1e-12f) continue;
     out.entries.push_back({g, dir.normalized(), VoxelKind::Unobserved});
   }
 }
 
-/// Groups the orphans by voxel into unobserved entries.
-void add_orphans(const Context& c, std::vector<Orphan>& orphans, std::vector<Entry>& out) {
-  std::sort(orphans.begin(), orphans.end(),
-            [](const Orphan& a, const Orphan& o) { return index_less(a.g, o.g); });
-  for (std::size_t i = 0; i < orphans.size();) {
-    std::size_t j = i;
-    Vec3f dir = Vec3f::Zero();
-    float nearest = std::numeric_limits<float>::infinity();
-    while (j < orphans.size() && orphans[j].g == orphans[i].g) {
-      dir += orphans[j].dir;
-      nearest = std::min(nearest, orphans[j].esdf_m);
-      ++j;
-    }
-    if (dir.squaredNorm() > 1e-12f && nearest <= c.gap_m && in_region(c, orphans[i].g))
-      out.push_back({orphans[i].g, dir.normalized(), VoxelKind::Unobserved});
-    i = j;
-  }
+/// The orphans as unobserved entries. An orphan g (an unobserved voxel of a never-allocated
+/// block with a free 26-neighbour) counts when the nearest ESDF distance of its free neighbours
+/// is within the gap (the blocks listed only those) and it lies in the region; its normal is the
+/// mean unit direction towards all its free neighbours, summed in a fixed offset order.
+void add_orphans(const Context& c, std::vector<Vec3i>& orphans, std::vector<Entry>& out) {
+  tbb::parallel_sort(orphans.begin(), orphans.end(), index_less);
+  orphans.erase(std::unique(orphans.begin(), orphans.end()), orphans.end());
+  const BlockTable& table = *c.table;
+  std::vector<Entry> found(orphans.size());
+  std::vector<std::uint8_t> keep(orphans.size(), 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, orphans.size(), 256),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                        const Vec3i& g = orphans[i];
+                        if (!in_region(c, g)) continue;
+                        Vec3f dir = Vec3f::Zero();
+                        for (int dz = -1; dz <= 1; ++dz)
+                          for (int dy = -1; dy <= 1; ++dy)
+                            for (int dx = -1; dx <= 1; ++dx) {
+                              if (!dx && !dy && !dz) continue;
+                              const Vec3i q = g + Vec3i(dx, dy, dz);
+                              const std::int32_t k = table.find(map::block_of_voxel(q));
+                              if (k >= 0 && table.states[k][map::local_linear(q)] == kFree)
+                                dir += Vec3f(dx, dy, dz).normalized();
+                            }
+                        if (dir.squaredNorm() > 1e-12f) {
+                          found[i] = {g, dir.normalized(), VoxelKind::Unobserved};
+                          keep[i] = 1;
+                        }
+                      }
+                    });
+  for (std::size_t i = 0; i < orphans.size(); ++i)
+    if (keep[i]) out.push_back(found[i]);
 }
 
 /// Where each block's entries are (they come in ascending local index, analyse_block's order):
@@ -493,7 +613,6 @@ struct EntryRanks {
   std::vector<std::array<std::uint8_t, 64>> bits;
   std::vector<std::array<std::uint16_t, 64>> before;
   std::vector<std::size_t> offset;  ///< first entry of block k in the flat arrays
-  std::vector<std::array<std::int32_t, 27>> neighbours;  ///< the 3³ blocks around block k
 
   static constexpr std::array<std::uint8_t, 256> kBits = [] {
     std::array<std::uint8_t, 256> t{};
@@ -501,11 +620,10 @@ struct EntryRanks {
     return t;
   }();
 
-  EntryRanks(const BlockTable& table, const std::vector<BlockResult>& results) {
+  explicit EntryRanks(const std::vector<BlockResult>& results) {
     const std::size_t n = results.size();
     bits.resize(n);
     before.resize(n);
-    neighbours.resize(n);
     offset.resize(n + 1, 0);
     for (std::size_t k = 0; k < n; ++k) offset[k + 1] = offset[k] + results[k].entries.size();
     tbb::parallel_for(
@@ -521,11 +639,6 @@ struct EntryRanks {
               before[k][row] = sum;
               sum = static_cast<std::uint16_t>(sum + kBits[bits[k][row]]);
             }
-            for (int dz = -1; dz <= 1; ++dz)
-              for (int dy = -1; dy <= 1; ++dy)
-                for (int dx = -1; dx <= 1; ++dx)
-                  neighbours[k][(dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1))] =
-                      table.find(table.keys[k] + Vec3i(dx, dy, dz));
           }
         });
   }
@@ -542,42 +655,81 @@ struct EntryRanks {
 /// and its 26-neighbours' target normals that lie within 60° of it (Jacobi passes, so the
 /// result does not depend on the order). TBB over blocks; writes the normals back.
 void smooth_normals(const BlockTable& table, std::vector<BlockResult>& results, int passes) {
-  const EntryRanks ranks(table, results);
+  const EntryRanks ranks(results);
   const std::size_t total = ranks.offset.back();
-  std::vector<Vec3f> cur(total), next(total);
+  std::vector<Vec3f> cur(total), next;
   std::vector<std::uint8_t> target(total);
-  for (std::size_t k = 0; k < results.size(); ++k)
-    for (std::size_t i = 0; i < results[k].entries.size(); ++i) {
-      cur[ranks.offset[k] + i] = results[k].entries[i].n;
-      target[ranks.offset[k] + i] = results[k].entries[i].kind != VoxelKind::WellObserved;
-    }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, results.size(), 64),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t k = r.begin(); k < r.end(); ++k)
+                        for (std::size_t i = 0; i < results[k].entries.size(); ++i) {
+                          cur[ranks.offset[k] + i] = results[k].entries[i].n;
+                          target[ranks.offset[k] + i] =
+                              results[k].entries[i].kind != VoxelKind::WellObserved;
+                        }
+                    });
+  // Only the targets' normals change: both buffers hold the others from the start.
+  next = cur;
+  // Per block, the targets of the block and of the one-voxel shell around it, as a 10³ window
+  // of flat indices (−1: none), so the 26 neighbours of a target are plain loads.
+  constexpr int kWin = kBlockSide + 2;
+  const auto wslot = [](int x, int y, int z) {
+    return (x + 1) + kWin * ((y + 1) + kWin * (z + 1));
+  };
   for (int pass = 0; pass < passes; ++pass) {
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, results.size(), 32),
         [&](const tbb::blocked_range<std::size_t>& r) {
+          std::array<std::int32_t, kWin * kWin * kWin> win;
           for (std::size_t k = r.begin(); k < r.end(); ++k) {
-            const auto& nb = ranks.neighbours[k];
+            const auto& entries = results[k].entries;
             const std::size_t first = ranks.offset[k];
-            for (std::size_t i = 0; i < results[k].entries.size(); ++i) {
+            bool any = false;
+            for (std::size_t i = 0; i < entries.size() && !any; ++i) any = target[first + i];
+            if (!any) continue;
+            win.fill(-1);
+            for (std::size_t i = 0; i < entries.size(); ++i) {
+              if (!target[first + i]) continue;
+              const Vec3i l = map::local_coords(map::local_linear(entries[i].g));
+              win[wslot(l.x(), l.y(), l.z())] = static_cast<std::int32_t>(first + i);
+            }
+            // The neighbours' voxels facing this block: x (y, z) = 7 of the block before, 0 of
+            // the block after, all of a block level with it.
+            const auto& nb = table.neighbours[k];
+            for (int bz = -1; bz <= 1; ++bz)
+              for (int by = -1; by <= 1; ++by)
+                for (int bx = -1; bx <= 1; ++bx) {
+                  const std::int32_t j = nb[(bx + 1) + 3 * ((by + 1) + 3 * (bz + 1))];
+                  if (j < 0 || (!bx && !by && !bz)) continue;
+                  const int z0 = bz < 0 ? kBlockSide - 1 : 0, z1 = bz > 0 ? 1 : kBlockSide;
+                  const int y0 = by < 0 ? kBlockSide - 1 : 0, y1 = by > 0 ? 1 : kBlockSide;
+                  const unsigned xmask = bx < 0 ? 0x80u : (bx > 0 ? 0x01u : 0xFFu);
+                  for (int z = z0; z < z1; ++z)
+                    for (int y = y0; y < y1; ++y) {
+                      unsigned bits = ranks.bits[j][y + kBlockSide * z] & xmask;
+                      while (bits) {
+                        const int x = std::countr_zero(bits);
+                        bits &= bits - 1;
+                        const std::int64_t e = ranks.find(j, map::local_linear(x, y, z));
+                        if (target[e])
+                          win[wslot(x + kBlockSide * bx, y + kBlockSide * by,
+                                    z + kBlockSide * bz)] = static_cast<std::int32_t>(e);
+                      }
+                    }
+                }
+            for (std::size_t i = 0; i < entries.size(); ++i) {
               const std::size_t self = first + i;
-              next[self] = cur[self];
               if (!target[self]) continue;
-              const Vec3i l = map::local_coords(map::local_linear(results[k].entries[i].g));
+              const Vec3i l = map::local_coords(map::local_linear(entries[i].g));
+              const std::int32_t* centre = &win[wslot(l.x(), l.y(), l.z())];
               const Vec3f& ni = cur[self];
               Vec3f sum = ni;
               for (int dz = -1; dz <= 1; ++dz)
                 for (int dy = -1; dy <= 1; ++dy)
                   for (int dx = -1; dx <= 1; ++dx) {
                     if (!dx && !dy && !dz) continue;
-                    const int x = l.x() + dx, y = l.y() + dy, z = l.z() + dz;
-                    const int bx = x < 0 ? 0 : (x >= kBlockSide ? 2 : 1);
-                    const int by = y < 0 ? 0 : (y >= kBlockSide ? 2 : 1);
-                    const int bz = z < 0 ? 0 : (z >= kBlockSide ? 2 : 1);
-                    const std::int32_t blk = nb[bx + 3 * (by + 3 * bz)];
-                    if (blk < 0) continue;
-                    constexpr int m = kBlockSide - 1;
-                    const std::int64_t j = ranks.find(blk, map::local_linear(x & m, y & m, z & m));
-                    if (j < 0 || !target[j]) continue;
+                    const std::int32_t j = centre[dx + kWin * (dy + kWin * dz)];
+                    if (j < 0) continue;
                     const Vec3f& nj = cur[j];
                     if (nj.dot(ni) > 0.5f) sum += nj;
                   }
@@ -607,6 +759,7 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
   const double vs = tsdf.voxel_size();
   const BlockTable table(tsdf.layer(), static_cast<float>(vs));
   Context c{&table,
+            {},
             tsdf,
             esdf,
             params,
@@ -619,12 +772,22 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
                 : 0,
             {}};
   if (params.unobserved_normal == UnobservedNormal::MeanDirection) {
-    const int r = c.pad, side = kBlockSide + 2 * r;
+    const int r = c.pad;
     for (int dz = -r; dz <= r; ++dz)
       for (int dy = -r; dy <= r; ++dy)
         for (int dx = -r; dx <= r; ++dx)
-          if (dx || dy || dz)
-            c.stencil.emplace_back(dx + side * (dy + side * dz), Vec3f(dx, dy, dz).normalized());
+          c.stencil.push_back(dx || dy || dz ? Vec3f(dx, dy, dz).normalized() : Vec3f::Zero());
+  }
+  // The ESDF's blocks at the TSDF's (an ESDF built from this TSDF has no others: checked by
+  // count, else every window asks the ESDF's hash).
+  {
+    std::vector<const map::EsdfLayer::BlockT*> eb(table.keys.size());
+    std::size_t found = 0;
+    for (std::size_t k = 0; k < table.keys.size(); ++k) {
+      eb[k] = esdf.layer().find_block(table.keys[k]);
+      found += eb[k] != nullptr;
+    }
+    if (found == esdf.layer().num_blocks()) c.esdf_blocks = std::move(eb);
   }
   std::vector<BlockResult> results(table.keys.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, table.keys.size(), 16),
@@ -636,21 +799,23 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
   if (params.smoothing_passes > 0) smooth_normals(table, results, params.smoothing_passes);
   Analysis a;
   a.voxel_size_m = vs;
-  std::size_t n_entries = 0, n_orphans = 0;
-  for (const auto& r : results) {
-    n_entries += r.entries.size();
-    n_orphans += r.orphans.size();
+  for (const std::uint16_t f : table.free) a.free += f;
+  std::vector<std::size_t> first(results.size() + 1, 0);
+  std::vector<Vec3i> orphans;
+  for (std::size_t k = 0; k < results.size(); ++k) {
+    first[k + 1] = first[k] + results[k].entries.size();
+    orphans.insert(orphans.end(), results[k].orphans.begin(), results[k].orphans.end());
+    a.no_normal += results[k].no_normal;
   }
   std::vector<Entry> entries;
-  std::vector<Orphan> orphans;
-  entries.reserve(n_entries + n_orphans / 4 + 16);
-  orphans.reserve(n_orphans);
-  for (auto& r : results) {
-    entries.insert(entries.end(), r.entries.begin(), r.entries.end());
-    orphans.insert(orphans.end(), r.orphans.begin(), r.orphans.end());
-    a.free += r.free;
-    a.no_normal += r.no_normal;
-  }
+  entries.reserve(first.back() + orphans.size());  // the orphans' entries come after
+  entries.resize(first.back());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, results.size(), 64),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t k = r.begin(); k < r.end(); ++k)
+                        std::copy(results[k].entries.begin(), results[k].entries.end(),
+                                  entries.begin() + static_cast<std::ptrdiff_t>(first[k]));
+                    });
   results.clear();
   add_orphans(c, orphans, entries);
   tbb::parallel_sort(entries.begin(), entries.end(),

@@ -119,7 +119,8 @@ class LatticeIndex final : public RadiusIndex {
           row_table_[y + 8 * z].push_back({static_cast<std::uint8_t>(3 * (oy + 3 * oz)),
                                            static_cast<std::uint8_t>((yy & 7) + 8 * (zz & 7)),
                                            static_cast<std::uint8_t>(kSide - row.w),
-                                           row.dy == 0 && row.dz == 0, row.mask});
+                                           row.dy == 0 && row.dz == 0, row.mask,
+                                           static_cast<std::uint8_t>(oy + 3 * oz)});
         }
     ok_ = true;
   }
@@ -139,12 +140,16 @@ class LatticeIndex final : public RadiusIndex {
   }
   void query_unlabelled(std::uint32_t i, std::vector<std::uint32_t>& out) const override {
     out.clear();
-    bool any = false;
-    for (const std::int32_t b : neighbours_[where_[i].block])
-      any = any || (b >= 0 && unlabelled_count_[b]);
-    if (!any) return;
-    visit(unlabelled_.empty() ? rows_ : unlabelled_, i,
-          [&](int blk, int lin) { out.push_back(slots_[blk][lin]); });
+    // The block columns (3 blocks along x) that still hold unlabelled points: the stencil rows
+    // of the others are empty and are skipped.
+    const auto& nb = neighbours_[where_[i].block];
+    std::uint32_t columns = 0;
+    for (int k = 0; k < 27; ++k)
+      if (nb[k] >= 0 && unlabelled_count_[nb[k]]) columns |= 1u << (k / 3);
+    if (!columns) return;
+    visit(
+        unlabelled_.empty() ? rows_ : unlabelled_, i,
+        [&](int blk, int lin) { out.push_back(slots_[blk][lin]); }, columns);
   }
   void mark_labelled(std::uint32_t i) override {
     if (unlabelled_.empty()) unlabelled_ = rows_;
@@ -207,6 +212,7 @@ class LatticeIndex final : public RadiusIndex {
     std::uint8_t base, byte, shift;
     bool self;
     std::uint32_t mask;
+    std::uint8_t column;  ///< base / 3: which of the 3 × 3 block columns (along x) it reads
   };
   struct IndexHash {
     std::size_t operator()(const Vec3i& b) const {
@@ -227,8 +233,9 @@ class LatticeIndex final : public RadiusIndex {
     return t;
   }();
 
+  /// Only the stencil rows of the block columns set in `columns` (bit oy + 3·oz) are read.
   template <typename F>
-  void rows(const Rows& bitmap, std::uint32_t i, F&& f) const {
+  void rows(const Rows& bitmap, std::uint32_t i, F&& f, std::uint32_t columns = 0x1FF) const {
     static constexpr std::array<std::uint8_t, 64> kEmpty{};
     const Where& at = where_[i];
     const auto& nb = neighbours_[at.block];
@@ -237,6 +244,7 @@ class LatticeIndex final : public RadiusIndex {
     std::array<const std::uint8_t*, 27> row_of;
     for (int k = 0; k < 27; ++k) row_of[k] = nb[k] >= 0 ? bitmap[nb[k]].data() : kEmpty.data();
     for (const RowRef& r : row_table_[at.y + 8 * at.z]) {
+      if (!(columns >> r.column & 1u)) continue;
       const std::uint32_t word = static_cast<std::uint32_t>(row_of[r.base][r.byte]) |
                                  static_cast<std::uint32_t>(row_of[r.base + 1][r.byte]) << 8 |
                                  static_cast<std::uint32_t>(row_of[r.base + 2][r.byte]) << 16;
@@ -248,15 +256,17 @@ class LatticeIndex final : public RadiusIndex {
     }
   }
   template <typename F>
-  void visit(const Rows& bitmap, std::uint32_t i, F&& f) const {
-    rows(bitmap, i,
-         [&](const std::array<std::int32_t, 3>& blk, std::uint32_t bits, int ly, int lz) {
-           while (bits) {
-             const int k = std::countr_zero(bits);
-             bits &= bits - 1;
-             f(blk[k >> 3], (k & 7) + 8 * (ly + 8 * lz));
-           }
-         });
+  void visit(const Rows& bitmap, std::uint32_t i, F&& f, std::uint32_t columns = 0x1FF) const {
+    rows(
+        bitmap, i,
+        [&](const std::array<std::int32_t, 3>& blk, std::uint32_t bits, int ly, int lz) {
+          while (bits) {
+            const int k = std::countr_zero(bits);
+            bits &= bits - 1;
+            f(blk[k >> 3], (k & 7) + 8 * (ly + 8 * lz));
+          }
+        },
+        columns);
   }
 
   bool ok_ = false;
@@ -390,6 +400,17 @@ void finish_cluster(Cluster& c, std::span<const Vec3d> p, std::span<const Vec3f>
   c.sigma_d = std::sqrt(std::max(0.0, s2 / n - c.mu_d * c.mu_d));
 }
 
+/// finish_cluster() of every cluster, in parallel (each cluster's own arithmetic, so the result
+/// does not depend on the scheduling).
+void finish_clusters(std::vector<Cluster>& clusters, std::span<const Vec3d> p,
+                     std::span<const Vec3f> nrm) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, clusters.size(), 4),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t k = r.begin(); k < r.end(); ++k)
+                        finish_cluster(clusters[k], p, nrm);
+                    });
+}
+
 /// Edge clusters (see DbscanParams::split_edge_clusters) go to the two clusters they lie
 /// between; true when any was split.
 bool split_edge_clusters(const RadiusIndex& index, std::span<const Vec3f> normals,
@@ -501,7 +522,7 @@ bool reassign_boundary(const RadiusIndex& index, std::span<const Vec3f> normals,
   for (std::size_t i = 0; i < n; ++i)
     if (out.labels[i] >= 0)
       out.clusters[out.labels[i]].members.push_back(static_cast<std::uint32_t>(i));
-  for (auto& c : out.clusters) finish_cluster(c, positions, normals);
+  finish_clusters(out.clusters, positions, normals);
   return true;
 }
 
@@ -580,6 +601,16 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
     if (static_cast<int>(g.n) < params.warmup_members) return params.tau;
     return std::min(std::max(g.mean + 2.0 * g.sigma(), params.min_relative_tolerance), params.tau);
   };
+  // |n_j| of every point, once: cosine_distance(n_j, n_c) below divides by |n_j|·|n_c| and the
+  // expansion tests each rejected candidate again from every member near it.
+  std::vector<double> norm(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                        const Vec3d a = normals[i].cast<double>();
+                        norm[i] = a.norm();
+                      }
+                    });
   for (const std::uint32_t seed : seeds) {
     if (label[seed] != kUnvisited || !core[seed]) continue;
     const int id = static_cast<int>(clusters.size());
@@ -592,17 +623,21 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
     c.members.push_back(seed);
     queue.assign(1, seed);
     Vec3d nc = g.mean_normal();
+    double nc_norm = nc.norm();
     double tol = tolerance(g);
     for (std::size_t head = 0; head < queue.size(); ++head) {
       index->query_unlabelled(queue[head], nb);
       for (const std::uint32_t j : nb) {
         if (label[j] != kUnvisited) continue;
-        const double d = cosine_distance(normals[j].cast<double>(), nc);
+        // cosine_distance(n_j, n_c) with both norms at hand.
+        const Vec3d nj = normals[j].cast<double>();
+        const double d = 1.0 - nj.dot(nc) / std::max(1e-12, norm[j] * nc_norm);
         if (!(d < tol)) continue;
         label[j] = id;
         index->mark_labelled(j);
-        g.add(normals[j].cast<double>(), d);
+        g.add(nj, d);
         nc = g.mean_normal();
+        nc_norm = nc.norm();
         tol = tolerance(g);
         c.members.push_back(j);
         if (core[j]) queue.push_back(j);
@@ -610,37 +645,41 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
     }
     clusters.push_back(std::move(c));
   }
-  for (auto& c : clusters) finish_cluster(c, positions, normals);
+  finish_clusters(clusters, positions, normals);
 
   // Merge: small clusters join the adjacent big cluster with the closest mean normal.
   std::vector<int> target(clusters.size(), -1);
   std::vector<std::uint8_t> big(clusters.size(), 0);
   for (std::size_t k = 0; k < clusters.size(); ++k)
     big[k] = static_cast<int>(clusters[k].members.size()) >= params.min_cluster_size;
-  for (std::size_t k = 0; k < clusters.size(); ++k) {
-    if (big[k]) {
-      target[k] = static_cast<int>(k);
-      continue;
-    }
-    std::map<int, int> adjacent;  // ordered: deterministic ties
-    for (const auto m : clusters[k].members) {
-      index->query(m, nb);
-      for (const auto j : nb)
-        if (label[j] >= 0 && big[label[j]]) ++adjacent[label[j]];
-    }
-    double best = params.merge_max_cosine;
-    for (const auto& [other, count] : adjacent) {
-      const double d = cosine_distance(clusters[k].mean_normal, clusters[other].mean_normal);
-      if (d < best) {
-        best = d;
-        target[k] = other;
-      }
-    }
-    if (target[k] >= 0)
-      ++out.merged;
-    else
-      ++out.dropped;
-  }
+  // Each small cluster's choice reads only the labels and the big clusters: in parallel.
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, clusters.size(), 8),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      std::vector<std::uint32_t> around;
+                      for (std::size_t k = r.begin(); k < r.end(); ++k) {
+                        if (big[k]) {
+                          target[k] = static_cast<int>(k);
+                          continue;
+                        }
+                        std::map<int, int> adjacent;  // ordered: deterministic ties
+                        for (const auto m : clusters[k].members) {
+                          index->query(m, around);
+                          for (const auto j : around)
+                            if (label[j] >= 0 && big[label[j]]) ++adjacent[label[j]];
+                        }
+                        double best = params.merge_max_cosine;
+                        for (const auto& [other, count] : adjacent) {
+                          const double d =
+                              cosine_distance(clusters[k].mean_normal, clusters[other].mean_normal);
+                          if (d < best) {
+                            best = d;
+                            target[k] = other;
+                          }
+                        }
+                      }
+                    });
+  for (std::size_t k = 0; k < clusters.size(); ++k)
+    if (!big[k]) ++(target[k] >= 0 ? out.merged : out.dropped);
   // Relabel: surviving big clusters keep their seed order, ids 0..m−1.
   std::vector<int> new_id(clusters.size(), -1);
   for (std::size_t k = 0; k < clusters.size(); ++k) {
@@ -660,7 +699,7 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
     out.labels[i] = new_id[target[l]];
     out.clusters[out.labels[i]].members.push_back(static_cast<std::uint32_t>(i));
   }
-  for (auto& c : out.clusters) finish_cluster(c, positions, normals);
+  finish_clusters(out.clusters, positions, normals);
   const bool split =
       params.split_edge_clusters &&
       split_edge_clusters(*index, normals, params.edge_bisector_max_deg, out, positions);

@@ -3,6 +3,7 @@
 // line of sight with rotation of the observation direction, the in-view fraction by
 // construction.
 #include <sweepmap/core/error.hpp>
+#include <sweepmap/map/esdf.hpp>
 #include <sweepmap/sweep/sweep.hpp>
 
 #include <tbb/blocked_range.h>
@@ -10,8 +11,11 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <optional>
+#include <typeinfo>
 
 namespace sweepmap::sweep {
 namespace {
@@ -43,6 +47,67 @@ sim::CameraPose pose_of(const Vec3d& p, const Aim& a) {
   return pose;
 }
 
+/// Distances sampled along one line of the checks. On the ESDF this is Esdf::query's trilinear
+/// distance (the same arithmetic, without the gradient the checks do not use), with the blocks
+/// it reads kept in a direct-mapped cache of 2³ slots: the samples of a line fall in the same
+/// few blocks, so most need no hash look-up. Any other field (a subclass too) is asked directly.
+class LineSampler {
+ public:
+  explicit LineSampler(const map::DistanceField& field)
+      : field_(field),
+        esdf_(typeid(field) == typeid(map::Esdf) ? static_cast<const map::Esdf*>(&field)
+                                                 : nullptr) {}
+
+  std::optional<double> distance(const Vec3d& p) {
+    if (!esdf_) {
+      const auto s = field_.query(p);
+      return s ? std::optional<double>(s->distance_m) : std::nullopt;
+    }
+    const double v = esdf_->layer().voxel_size();
+    const Vec3d q = p / v - Vec3d::Constant(0.5);
+    const Vec3d base_d(std::floor(q.x()), std::floor(q.y()), std::floor(q.z()));
+    const Vec3d f = q - base_d;
+    const Vec3i base = base_d.cast<int>();
+    double c[2][2][2];
+    for (int k = 0; k < 2; ++k)
+      for (int j = 0; j < 2; ++j)
+        for (int i = 0; i < 2; ++i) {
+          const Vec3i g = base + Vec3i(i, j, k);
+          const map::EsdfLayer::BlockT* blk = block(map::block_of_voxel(g));
+          if (!blk) return std::nullopt;
+          const map::EsdfVoxel& e = blk->at(map::local_linear(g));
+          if (!e.known()) return std::nullopt;
+          c[i][j][k] = e.distance_m;
+        }
+    const double fx = f.x(), fy = f.y(), fz = f.z();
+    const double c00 = c[0][0][0] * (1 - fx) + c[1][0][0] * fx;
+    const double c10 = c[0][1][0] * (1 - fx) + c[1][1][0] * fx;
+    const double c01 = c[0][0][1] * (1 - fx) + c[1][0][1] * fx;
+    const double c11 = c[0][1][1] * (1 - fx) + c[1][1][1] * fx;
+    const double c0 = c00 * (1 - fy) + c10 * fy, c1 = c01 * (1 - fy) + c11 * fy;
+    return c0 * (1 - fz) + c1 * fz;
+  }
+
+ private:
+  const map::EsdfLayer::BlockT* block(const Vec3i& b) {
+    Slot& s = cache_[(b.x() & 1) | (b.y() & 1) << 1 | (b.z() & 1) << 2];
+    if (!s.valid || s.key != b) {
+      s.key = b;
+      s.block = esdf_->layer().find_block(b);
+      s.valid = true;
+    }
+    return s.block;
+  }
+  struct Slot {
+    Vec3i key = Vec3i::Zero();
+    const map::EsdfLayer::BlockT* block = nullptr;
+    bool valid = false;
+  };
+  const map::DistanceField& field_;
+  const map::Esdf* esdf_;
+  std::array<Slot, 8> cache_{};
+};
+
 struct Checker {
   const map::DistanceField& field;
   double step, safety, vs;
@@ -52,10 +117,11 @@ struct Checker {
     const double len = (b - a).norm();
     const int n = std::max(1, static_cast<int>(std::ceil(len / step)));
     double best = std::numeric_limits<double>::infinity();
+    LineSampler sampler(field);
     for (int i = 0; i <= n; ++i) {
-      const auto s = field.query(a + (b - a) * (static_cast<double>(i) / n));
-      if (!s) return -std::numeric_limits<double>::infinity();
-      best = std::min(best, s->distance_m);
+      const auto d = sampler.distance(a + (b - a) * (static_cast<double>(i) / n));
+      if (!d) return -std::numeric_limits<double>::infinity();
+      best = std::min(best, *d);
     }
     return best;
   }
@@ -66,9 +132,10 @@ struct Checker {
     const double len = d.norm() - stop_m;
     if (len <= 0.0) return true;
     const Vec3d u = d.normalized();
+    LineSampler sampler(field);
     for (double t = 0.0; t <= len; t += step) {
-      const auto s = field.query(cam + u * t);
-      if (s && s->distance_m < 0.25 * vs) return false;
+      const auto s = sampler.distance(cam + u * t);
+      if (s && *s < 0.25 * vs) return false;
     }
     return true;
   }
@@ -156,6 +223,7 @@ std::vector<std::pair<double, double>> free_pieces(const Checker& chk, const Vec
   const double len = (b - a).norm();
   const int n = std::max(1, static_cast<int>(std::ceil(len / chk.step)));
   int start = -1;
+  LineSampler sampler(chk.field);
   auto close = [&](int last) {
     if (start < 0) return;
     const double t0 = static_cast<double>(start) / n, t1 = static_cast<double>(last) / n;
@@ -163,8 +231,8 @@ std::vector<std::pair<double, double>> free_pieces(const Checker& chk, const Vec
     start = -1;
   };
   for (int i = 0; i <= n; ++i) {
-    const auto q = chk.field.query(a + (b - a) * (static_cast<double>(i) / n));
-    const bool ok = q && q->distance_m >= clearance;
+    const auto q = sampler.distance(a + (b - a) * (static_cast<double>(i) / n));
+    const bool ok = q && *q >= clearance;
     if (ok && start < 0) start = i;
     if (!ok) close(i - 1);
   }

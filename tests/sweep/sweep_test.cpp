@@ -194,5 +194,40 @@ TEST(Sweeps, RealPriorSweepsAlongFacadesOutsideTheSafetyRadius) {
   EXPECT_LE(set.unplaced.size(), 2u);
 }
 
+/// Forwards to a field through DistanceField::query only (make_sweeps samples an Esdf itself).
+class Forwarding : public map::DistanceField {
+ public:
+  explicit Forwarding(const map::DistanceField& f) : f_(f) {}
+  std::optional<map::DistanceSample> query(const Vec3d& p) const override { return f_.query(p); }
+  double max_distance_m() const override { return f_.max_distance_m(); }
+
+ private:
+  const map::DistanceField& f_;
+};
+
+TEST(Sweeps, SameSweepsOnTheEsdfAsThroughItsQuery) {
+  const test::Prior prior = test::recon_prior(test::block_scene(), 0.25, 2);
+  analysis::AnalysisParams ap;
+  ap.range_m = prior.range_m;
+  const analysis::Targets t = analysis::targets_of(analysis::analyse(*prior.tsdf, *prior.esdf, ap));
+  const cluster::Clustering c = cluster::perception_dbscan(t.positions, t.normals, t.voxel_size_m);
+  const SweepSet direct = make_sweeps(c, t.positions, t.normals, t.voxel_size_m, *prior.esdf);
+  const SweepSet through =
+      make_sweeps(c, t.positions, t.normals, t.voxel_size_m, Forwarding(*prior.esdf));
+  ASSERT_GE(direct.sweeps.size(), 4u);
+  ASSERT_EQ(direct.sweeps.size(), through.sweeps.size());
+  ASSERT_EQ(direct.unplaced.size(), through.unplaced.size());
+  EXPECT_EQ(direct.targets_in_view, through.targets_in_view);
+  for (std::size_t i = 0; i < direct.sweeps.size(); ++i) {
+    const Sweep &a = direct.sweeps[i], &b = through.sweeps[i];
+    EXPECT_EQ(a.cluster, b.cluster);
+    EXPECT_EQ(a.entry_m, b.entry_m) << "sweep " << i;
+    EXPECT_EQ(a.exit_m, b.exit_m) << "sweep " << i;
+    EXPECT_EQ(a.view_dir, b.view_dir) << "sweep " << i;
+    EXPECT_EQ(a.min_clearance_m, b.min_clearance_m) << "sweep " << i;
+    EXPECT_EQ(a.targets_in_view, b.targets_in_view) << "sweep " << i;
+  }
+}
+
 }  // namespace
 }  // namespace sweepmap::sweep
