@@ -36,10 +36,13 @@ struct PipelineParams {
   /// collisions), 60 m 97 samples, 52 m 30, 2 R none.
   double recon_max_range_m = 0.0;
   /// Descent layers (recon/descent.hpp): lower nadir grids where the first saw no ground, each
-  /// 0.6 × the depth range lower, never below ground + 0.8 R; 0 flies none. Only scenes much
-  /// taller than R get any: with 4 drones the castle's coverage went from 6.9 % to 39.6 % and the
-  /// bundled city's from 94.2 % to 97.2 %, both still safe.
-  int recon_descent_layers = 4;
+  /// 0.6 × the depth range lower, never below ground + 0.8 R; 0 (the default) flies none. Only
+  /// scenes much taller than R get any: with 4 layers and 4 drones the castle's coverage went
+  /// from 6.9 % to 39.6 % and the bundled city's from 94.2 % to 97.2 %, the recon flights always
+  /// clear. Opt-in because the plan on the deeper prior is not reliably safe yet: with
+  /// vrp.iterations 300 a castle transit flew 2.61 m from the truth (radius 2.8 m, 20 samples),
+  /// an error of the far depth (±1.2 m at 3σ at 2 R) the planning margin does not cover.
+  int recon_descent_layers = 0;
   /// Distance the descent flights keep from surfaces and unknown space in the prior, m; 0:
   /// max(5 m, the planning radius + 1 m).
   double recon_descent_clearance_m = 0.0;
