@@ -147,7 +147,7 @@ std::vector<BenchRow> bench_scene(const std::string& scene_name, const scene::Tr
       analysis_s = since(t0);
     }
     PlanningInput in;
-    in.params = p;
+    in.params = params_for_prior(p, *recon);
     in.area = area;
     in.recon = recon;
     in.esdf = plan_esdf.get();

@@ -479,6 +479,12 @@ recon::ReconRunParams recon_run_params(const PipelineParams& p, const scene::Tri
   return rp;
 }
 
+PipelineParams params_for_prior(PipelineParams p, const recon::ReconRun& run) {
+  if (!run.descent.empty())
+    p.plan_inflation_min_m = std::max(p.plan_inflation_min_m, p.recon_descent_inflation_min_m);
+  return p;
+}
+
 PipelineParams resolve_params(PipelineParams p, double extent_m) {
   validate_params(p);
   if (p.voxel_m <= 0.0) p.voxel_m = recon::default_voxel_m(extent_m);
@@ -513,6 +519,7 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
     r.recon = recon::run_recon(world, area, p.drones, rp, &progress);
   }
   r.recon.map.origin_m = world_mesh.origin_m;
+  r.params = params_for_prior(r.params, r.recon);  // `p` refers to it
   r.esdf = std::make_shared<map::Esdf>(r.recon.map);
   r.plan_esdf = std::make_shared<map::Esdf>(r.recon.map, planning_esdf_params());
   r.stage_seconds["map"] = since(t0);

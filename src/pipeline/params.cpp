@@ -53,6 +53,7 @@ const std::vector<Field>& fields() {
       {"recon.max_range_m", &P::recon_max_range_m, 0, 1e4},
       {"recon.descent_layers", &P::recon_descent_layers, 0, 20},
       {"recon.descent_clearance_m", &P::recon_descent_clearance_m, 0, 100},
+      {"recon.descent_inflation_min_m", &P::recon_descent_inflation_min_m, 0, 20},
       {"sim.follower_lag_s", &P::follower_lag_s, 0, 10},
       {"eval.sample_density_per_m2", &P::sample_density_per_m2, 0, 1e4},
       {"eval.fine_voxel_m", &P::fine_voxel_m, 0.02, 2},

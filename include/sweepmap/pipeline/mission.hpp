@@ -84,6 +84,10 @@ PipelineParams resolve_params(PipelineParams params, double extent_m);
 /// (mesh-local frame) — what Mission::run flies its recon over.
 recon::Area mission_area(const scene::TriangleMesh& mesh);
 
+/// The parameters planning uses on `run`'s prior: when descent layers were flown, the planning
+/// margin's floor is raised to recon_descent_inflation_min_m (see there).
+PipelineParams params_for_prior(PipelineParams params, const recon::ReconRun& run);
+
 /// The recon parameters Mission::run uses for resolved `params` (voxel size set): grid, camera,
 /// prior depth, map. Baselines use the same to get the same prior.
 recon::ReconRunParams recon_run_params(const PipelineParams& params,

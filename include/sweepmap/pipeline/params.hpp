@@ -36,13 +36,15 @@ struct PipelineParams {
   /// collisions), 60 m 97 samples, 52 m 30, 2 R none.
   double recon_max_range_m = 0.0;
   /// Descent layers (recon/descent.hpp): lower nadir grids where the first saw no ground, each
-  /// 0.6 × the depth range lower, never below ground + 0.8 R; 0 (the default) flies none. Only
-  /// scenes much taller than R get any: with 4 layers and 4 drones the castle's coverage went
-  /// from 6.9 % to 39.6 % and the bundled city's from 94.2 % to 97.2 %, the recon flights always
-  /// clear. Opt-in because the plan on the deeper prior is not reliably safe yet: with
-  /// vrp.iterations 300 a castle transit flew 2.61 m from the truth (radius 2.8 m, 20 samples),
-  /// an error of the far depth (±1.2 m at 3σ at 2 R) the planning margin does not cover.
-  int recon_descent_layers = 0;
+  /// 0.6 × the depth range lower, never below ground + 0.8 R; 0 flies none. Only scenes much
+  /// taller than R get any (of the bundled and benchmark scenes: the city and the castle).
+  int recon_descent_layers = 4;
+  /// When descent layers were flown, planning keeps at least this much more than the safety
+  /// radius from the prior (plan.inflation_min_m is raised to it), m. The deeper prior holds depth
+  /// from up to 2 R (±1.2 m at 3σ there) seen from lower, more oblique views: with the usual
+  /// 1.05 m at the castle's 0.7 m voxels a transit flew 2.61 m from the truth (radius 2.8 m);
+  /// with 1.5 m the castle kept 3.33 m in both VRP settings tried.
+  double recon_descent_inflation_min_m = 1.5;
   /// Distance the descent flights keep from surfaces and unknown space in the prior, m; 0:
   /// max(5 m, the planning radius + 1 m).
   double recon_descent_clearance_m = 0.0;

@@ -20,7 +20,7 @@
 namespace sweepmap::recon {
 
 struct DescentParams {
-  int max_layers = 0;        ///< layers below the first grid at most; 0: none (the default)
+  int max_layers = 4;        ///< layers below the first grid at most; 0: none
   double step_m = 0.0;       ///< altitude drop per layer; 0: 0.6 × the prior's depth range
   double clearance_m = 5.0;  ///< distance every flown point keeps from surfaces and unknown space
   double cell_m = 2.0;       ///< columns of the "ground seen" grid
