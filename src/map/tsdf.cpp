@@ -10,9 +10,17 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#if defined(__SSE2__) && !defined(SWEEPMAP_NO_SIMD)
+#define SWEEPMAP_SSE2 1
+#include <emmintrin.h>  // SSE2: the x86-64 baseline
+#endif
+
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -23,6 +31,167 @@ namespace {
 
 /// Positions beyond this (m) would overflow voxel indices at fine voxel sizes.
 constexpr double kMaxCoordinate = 1e6;
+
+/// Four float lanes (F4) and lane masks (M4): SSE2 intrinsics where available, GCC/Clang vector
+/// extensions otherwise (SWEEPMAP_NO_SIMD forces them). Both give the same bits: min/max are
+/// SSE's a < b ? a : b and a > b ? a : b (the second operand when either is NaN).
+namespace simd {
+
+#ifdef SWEEPMAP_SSE2
+struct F4 {
+  __m128 x;
+};
+struct M4 {
+  __m128 x;
+};
+inline F4 splat(float a) {
+  return {_mm_set1_ps(a)};
+}
+inline F4 set4(float a, float b, float c, float d) {
+  return {_mm_setr_ps(a, b, c, d)};
+}
+inline F4 load(const float* p) {
+  return {_mm_loadu_ps(p)};
+}
+inline F4 load_aligned(const float* p) {
+  return {_mm_load_ps(p)};
+}
+inline void store(float* p, F4 a) {
+  _mm_storeu_ps(p, a.x);
+}
+inline F4 operator+(F4 a, F4 b) {
+  return {_mm_add_ps(a.x, b.x)};
+}
+inline F4 operator-(F4 a, F4 b) {
+  return {_mm_sub_ps(a.x, b.x)};
+}
+inline F4 operator*(F4 a, F4 b) {
+  return {_mm_mul_ps(a.x, b.x)};
+}
+inline F4 min(F4 a, F4 b) {
+  return {_mm_min_ps(a.x, b.x)};
+}
+inline F4 max(F4 a, F4 b) {
+  return {_mm_max_ps(a.x, b.x)};
+}
+inline M4 operator<(F4 a, F4 b) {
+  return {_mm_cmplt_ps(a.x, b.x)};
+}
+inline M4 operator<=(F4 a, F4 b) {
+  return {_mm_cmple_ps(a.x, b.x)};
+}
+inline M4 operator>(F4 a, F4 b) {
+  return {_mm_cmpgt_ps(a.x, b.x)};
+}
+inline M4 operator>=(F4 a, F4 b) {
+  return {_mm_cmpge_ps(a.x, b.x)};
+}
+inline M4 mask(bool b) {
+  return {_mm_castsi128_ps(_mm_set1_epi32(b ? -1 : 0))};
+}
+inline M4 operator&(M4 a, M4 b) {
+  return {_mm_and_ps(a.x, b.x)};
+}
+inline M4 operator|(M4 a, M4 b) {
+  return {_mm_or_ps(a.x, b.x)};
+}
+/// a and not b.
+inline M4 and_not(M4 a, M4 b) {
+  return {_mm_andnot_ps(b.x, a.x)};
+}
+inline F4 select(M4 m, F4 a, F4 b) {
+  return {_mm_or_ps(_mm_and_ps(m.x, a.x), _mm_andnot_ps(m.x, b.x))};
+}
+inline unsigned bits(M4 m) {
+  return static_cast<unsigned>(_mm_movemask_ps(m.x));
+}
+/// Truncation towards zero of lanes within the int32 range.
+inline void truncate(std::int32_t* out, F4 a) {
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm_cvttps_epi32(a.x));
+}
+#else
+// GCC/Clang vector extensions: NEON on ARM, plain code where the target has no SIMD.
+using V4f = float __attribute__((vector_size(16)));
+using V4i = std::int32_t __attribute__((vector_size(16)));
+struct F4 {
+  V4f x;
+};
+struct M4 {
+  V4i x;
+};
+inline F4 splat(float a) {
+  return {V4f{a, a, a, a}};
+}
+inline F4 set4(float a, float b, float c, float d) {
+  return {V4f{a, b, c, d}};
+}
+inline F4 load(const float* p) {
+  F4 r;
+  std::memcpy(&r.x, p, sizeof r.x);
+  return r;
+}
+inline F4 load_aligned(const float* p) {
+  return load(p);
+}
+inline void store(float* p, F4 a) {
+  std::memcpy(p, &a.x, sizeof a.x);
+}
+inline F4 operator+(F4 a, F4 b) {
+  return {a.x + b.x};
+}
+inline F4 operator-(F4 a, F4 b) {
+  return {a.x - b.x};
+}
+inline F4 operator*(F4 a, F4 b) {
+  return {a.x * b.x};
+}
+inline M4 operator<(F4 a, F4 b) {
+  return {a.x < b.x};
+}
+inline M4 operator<=(F4 a, F4 b) {
+  return {a.x <= b.x};
+}
+inline M4 operator>(F4 a, F4 b) {
+  return {a.x > b.x};
+}
+inline M4 operator>=(F4 a, F4 b) {
+  return {a.x >= b.x};
+}
+inline M4 mask(bool b) {
+  const std::int32_t m = b ? -1 : 0;
+  return {V4i{m, m, m, m}};
+}
+inline M4 operator&(M4 a, M4 b) {
+  return {a.x & b.x};
+}
+inline M4 operator|(M4 a, M4 b) {
+  return {a.x | b.x};
+}
+/// a and not b.
+inline M4 and_not(M4 a, M4 b) {
+  return {a.x & ~b.x};
+}
+inline F4 select(M4 m, F4 a, F4 b) {
+  return {std::bit_cast<V4f>((m.x & std::bit_cast<V4i>(a.x)) | (~m.x & std::bit_cast<V4i>(b.x)))};
+}
+inline F4 min(F4 a, F4 b) {
+  return select(a < b, a, b);
+}
+inline F4 max(F4 a, F4 b) {
+  return select(a > b, a, b);
+}
+inline unsigned bits(M4 m) {
+  unsigned r = 0;
+  for (int k = 0; k < 4; ++k) r |= (m.x[k] != 0 ? 1u : 0u) << k;
+  return r;
+}
+inline void truncate(std::int32_t* out, F4 a) {
+  const V4i t = __builtin_convertvector(a.x, V4i);
+  std::memcpy(out, &t, sizeof t);
+}
+#endif
+
+}  // namespace simd
 
 /// Folds one observation into a voxel: weighted running mean of the distance, weighted sum of
 /// directions, weight capped at max_weight (the direction sum scaled with it).
@@ -38,10 +207,13 @@ inline void update_voxel(TsdfVoxel& vox, float sdf, float w, const Vec3f& dir, f
   }
 }
 
+/// Keeps the better cosine and the closer range (both rounded to nearest: +0.5 and truncation, as
+/// they are never negative; no libm calls on the band's hot path).
 inline void update_best_view(TsdfVoxel& vox, float cosine, float range_m) {
-  const auto q = static_cast<std::uint16_t>(std::lround(std::clamp(cosine, 0.f, 1.f) * 65535.f));
+  const auto q = static_cast<std::uint16_t>(std::clamp(cosine, 0.f, 1.f) * 65535.f + 0.5f);
   vox.best_cos_q = std::max(vox.best_cos_q, q);
-  const auto cm = static_cast<std::uint16_t>(std::min(65534.f, std::round(range_m * 100.f)));
+  const auto cm =
+      static_cast<std::uint16_t>(std::min(65534.f, std::max(0.f, range_m) * 100.f + 0.5f));
   vox.best_range_cm = std::min(vox.best_range_cm, cm);
 }
 
@@ -218,18 +390,20 @@ class ReachTiles {
     constexpr float inf = std::numeric_limits<float>::infinity();
     const bool carve = s.carve;
     const float* depth = s.depth;
+    using simd::F4, simd::M4;
+    const F4 inf4 = simd::splat(inf), neg_inf4 = simd::splat(-inf), zero4 = simd::splat(0.f);
+    const F4 tau4 = simd::splat(tau);
+    const F4 hit_limit4 = simd::splat(hit_limit), miss_limit4 = simd::splat(miss_limit);
     int tw = (w + kTile - 1) / kTile, th = (h + kTile - 1) / kTile;
-    Level base{tw,
-               th,
-               std::vector<float>(static_cast<std::size_t>(tw) * th),
-               std::vector<float>(static_cast<std::size_t>(tw) * th),
-               std::vector<float>(static_cast<std::size_t>(tw) * th),
-               std::vector<std::uint8_t>(static_cast<std::size_t>(tw) * th)};
+    Level base{tw, th, std::vector<Tile>(static_cast<std::size_t>(tw) * th)};
     tbb::parallel_for(tbb::blocked_range<int>(0, th), [&](const tbb::blocked_range<int>& rows) {
       for (int ty = rows.begin(); ty != rows.end(); ++ty) {
         const int v0 = ty * kTile, v1 = std::min(h, v0 + kTile);
         for (int tx = 0; tx < tw; ++tx) {
           const int u0 = tx * kTile, u1 = std::min(w, u0 + kTile);
+          // Four pixels at a time (SIMD), the rest of a row one by one.
+          F4 lo4 = inf4, hi4 = neg_inf4, free4 = inf4;
+          M4 sure4 = simd::mask(true);
           float lo = inf, hi = -inf, free = inf;
           bool any_miss = false;
           for (int v = v0; v < v1; ++v) {
@@ -237,7 +411,20 @@ class ReachTiles {
             const float* row = depth + static_cast<std::size_t>(v) * w + u0;
             const float* rx_row = rxs.data() + u0;
             const int n = u1 - u0;
-            for (int i = 0; i < n; ++i) {  // branch-free: vectorised
+            const F4 ry2v = simd::splat(ry2);
+            int i = 0;
+            for (; i + 4 <= n; i += 4) {
+              const F4 z = simd::load(row + i), rx = simd::load(rx_row + i);
+              const F4 range2 = z * z * (rx * rx + ry2v);  // +inf when no hit
+              const M4 positive = z > zero4;
+              const M4 hit = positive & (range2 <= hit_limit4);
+              sure4 = sure4 & positive & (range2 <= miss_limit4);
+              const F4 near = carve ? zero4 : simd::max(z - tau4, zero4);
+              lo4 = simd::min(lo4, simd::select(hit, near, inf4));
+              hi4 = simd::max(hi4, simd::select(hit, z + tau4, neg_inf4));
+              free4 = simd::min(free4, simd::select(hit, z - tau4, inf4));
+            }
+            for (; i < n; ++i) {
               const float z = row[i], rx = rx_row[i];
               const float range2 = z * z * (rx * rx + ry2);  // +inf when no hit
               const bool hit = z > 0.f && range2 <= hit_limit;
@@ -248,6 +435,16 @@ class ReachTiles {
               free = std::min(free, hit ? z - tau : inf);
             }
           }
+          float lo_l[4], hi_l[4], free_l[4];
+          simd::store(lo_l, lo4);
+          simd::store(hi_l, hi4);
+          simd::store(free_l, free4);
+          for (int k = 0; k < 4; ++k) {
+            lo = std::min(lo, lo_l[k]);
+            hi = std::max(hi, hi_l[k]);
+            free = std::min(free, free_l[k]);
+          }
+          any_miss |= simd::bits(sure4) != 0xFu;
           if (any_miss && s.carve && !s.floor_on) {
             // Without a floor every ray with no hit carves to the same range.
             const double reach = no_hit_reach(0.f, 0.f);
@@ -270,10 +467,8 @@ class ReachTiles {
               }
             }
           }
-          base.near_min[static_cast<std::size_t>(ty) * tw + tx] = lo;
-          base.far_max[static_cast<std::size_t>(ty) * tw + tx] = hi;
-          base.free_min[static_cast<std::size_t>(ty) * tw + tx] = s.carve ? free : -inf;
-          base.miss[static_cast<std::size_t>(ty) * tw + tx] = any_miss;
+          base.tiles[static_cast<std::size_t>(ty) * tw + tx] = {lo, -hi, s.carve ? free : -inf,
+                                                                any_miss ? -1.f : 0.f};
         }
       }
     });
@@ -282,23 +477,12 @@ class ReachTiles {
       const Level& below = levels_.back();
       tw = (below.tw + 1) / 2;
       th = (below.th + 1) / 2;
-      Level up{tw,
-               th,
-               std::vector<float>(static_cast<std::size_t>(tw) * th,
-                                  std::numeric_limits<float>::infinity()),
-               std::vector<float>(static_cast<std::size_t>(tw) * th,
-                                  -std::numeric_limits<float>::infinity()),
-               std::vector<float>(static_cast<std::size_t>(tw) * th,
-                                  std::numeric_limits<float>::infinity()),
-               std::vector<std::uint8_t>(static_cast<std::size_t>(tw) * th, 0)};
+      Level up{tw, th, std::vector<Tile>(static_cast<std::size_t>(tw) * th)};
       for (int y = 0; y < below.th; ++y) {
         for (int x = 0; x < below.tw; ++x) {
           const std::size_t i = static_cast<std::size_t>(y) * below.tw + x;
           const std::size_t j = static_cast<std::size_t>(y / 2) * tw + x / 2;
-          up.near_min[j] = std::min(up.near_min[j], below.near_min[i]);
-          up.far_max[j] = std::max(up.far_max[j], below.far_max[i]);
-          up.free_min[j] = std::min(up.free_min[j], below.free_min[i]);
-          up.miss[j] |= below.miss[i];
+          up.tiles[j].store(simd::min(up.tiles[j].load(), below.tiles[i].load()));
         }
       }
       levels_.push_back(std::move(up));
@@ -306,7 +490,7 @@ class ReachTiles {
   }
 
   /// The farthest reach of the whole frame (−inf when nothing is updated).
-  float far_max() const { return levels_.back().far_max[0]; }
+  float far_max() const { return -levels_.back().tiles[0].neg_far; }
 
   /// Min near and max far over the pixel rectangle [u0, u1] × [v0, v1] (inclusive, clipped).
   /// `free`: the camera z before which the pixels of the rectangle with a hit within the max
@@ -321,26 +505,34 @@ class ReachTiles {
       s *= 2;
     }
     const Level& lv = levels_[static_cast<std::size_t>(l)];
-    near = std::numeric_limits<float>::infinity();
-    far = -near;
-    free = near;
-    miss = false;
+    simd::F4 acc = Tile{}.load();
     for (int ty = v0 / s; ty <= v1 / s; ++ty) {
-      for (int tx = u0 / s; tx <= u1 / s; ++tx) {
-        const std::size_t i = static_cast<std::size_t>(ty) * lv.tw + tx;
-        near = std::min(near, lv.near_min[i]);
-        far = std::max(far, lv.far_max[i]);
-        free = std::min(free, lv.free_min[i]);
-        miss |= lv.miss[i] != 0;
-      }
+      const Tile* row = lv.tiles.data() + static_cast<std::size_t>(ty) * lv.tw;
+      for (int tx = u0 / s; tx <= u1 / s; ++tx) acc = simd::min(acc, row[tx].load());
     }
+    Tile t;
+    t.store(acc);
+    near = t.near;
+    far = -t.neg_far;
+    free = t.free;
+    miss = t.miss < 0.f;
   }
 
  private:
+  /// One tile's bounds, combined by a plain minimum (SIMD): the far end is stored negated, a
+  /// missing hit as −1. Default: nothing reached.
+  struct alignas(16) Tile {
+    float near = std::numeric_limits<float>::infinity();
+    float neg_far = std::numeric_limits<float>::infinity();
+    float free = std::numeric_limits<float>::infinity();
+    float miss = 0.f;
+    simd::F4 load() const { return simd::load_aligned(&near); }
+    void store(simd::F4 x) { simd::store(&near, x); }
+  };
+  static_assert(sizeof(Tile) == 4 * sizeof(float));
   struct Level {
     int tw, th;
-    std::vector<float> near_min, far_max, free_min;
-    std::vector<std::uint8_t> miss;
+    std::vector<Tile> tiles;
   };
   std::vector<Level> levels_;
 };
@@ -575,8 +767,69 @@ inline bool near_discontinuity(const FrameSetup& s, float uf, float vf, float zm
          !(std::abs(row[s.w] - zm) <= limit) || !(std::abs(row[s.w + 1] - zm) <= limit);
 }
 
-/// Projective update of one block: every voxel centre is projected into the image and updated
-/// from its pixel. Returns the number of voxels updated.
+/// The band update of one voxel that projects to pixel (uf, vf) with measured depth zm (a hit
+/// within the max range) at signed distance sdf ∈ [−τ, τ]: discontinuity test, weights,
+/// incidence and best view. Returns whether the voxel was updated.
+inline bool update_band_voxel(const FrameSetup& s, TsdfVoxel& vox, float czk, float uf, float vf,
+                              float zm, float sdf, float hit_range, const Vec3f& dir) {
+  const float tau = s.tau, v = s.v;
+  // Skip voxels that project next to a depth discontinuity (a silhouette): their nearest pixel
+  // may have seen another surface.
+  if (sdf < tau && near_discontinuity(s, uf, vf, zm)) return false;
+  const bool measured = sdf < tau;
+  float wt = 1.f;
+  if (s.inverse_square) {
+    const float zc = std::max(czk, 0.1f);
+    wt = 1.f / (zc * zc);
+  }
+  if (s.dropoff && sdf < -v && tau > v) wt *= (tau + sdf) / (tau - v);
+  // Grazing views stretch projective distances by 1/cos: trust them less.
+  float cosine = -1.f;
+  if (measured && s.need_cosine) {
+    cosine = incidence_cosine(s, static_cast<int>(uf), static_cast<int>(vf));
+    if (s.incidence_weighting) wt *= std::max(cosine, 0.05f);
+  }
+  if (!(wt > 0.f)) return false;
+  update_voxel(vox, sdf, wt, dir, s.max_weight);
+  if (s.best_view && measured && std::abs(sdf) <= s.band && hit_range <= s.best_range &&
+      cosine >= 0.f) {
+    update_best_view(vox, cosine, hit_range);
+  }
+  return true;
+}
+
+/// The free-space update (d = τ) of the voxels `mask` selects among four consecutive ones, as
+/// update_voxel does, with the weights' arithmetic for the four at once.
+[[gnu::always_inline]] inline void update_free_lanes(TsdfVoxel* vox, unsigned mask, float tau,
+                                                     const Eigen::Array4f& wts,
+                                                     const Eigen::Array4f& dx,
+                                                     const Eigen::Array4f& dy,
+                                                     const Eigen::Array4f& dz, float max_weight) {
+  const Eigen::Array4f w_old(vox[0].weight, vox[1].weight, vox[2].weight, vox[3].weight);
+  const Eigen::Array4f d_old(vox[0].distance_m, vox[1].distance_m, vox[2].distance_m,
+                             vox[3].distance_m);
+  const Eigen::Array4f total = w_old + wts;
+  const Eigen::Array4f d_new = (d_old * w_old + tau * wts) / total;
+  const Eigen::Array4f w_new = total.min(max_weight);
+  // Past the cap the direction sums are rescaled with the weight (rare: no division otherwise).
+  Eigen::Array4f scale = Eigen::Array4f::Ones();
+  if ((total > max_weight).any()) scale = (total > max_weight).select(max_weight / total, 1.f);
+  const Eigen::Array4f sx = dx * wts, sy = dy * wts, sz = dz * wts;
+  for (unsigned m = mask; m != 0; m &= m - 1) {
+    const int k = std::countr_zero(m);
+    TsdfVoxel& v = vox[k];
+    v.distance_m = d_new[k];
+    v.weight = w_new[k];
+    v.direction_sum = (v.direction_sum + Vec3f(sx[k], sy[k], sz[k])) * scale[k];
+  }
+}
+
+/// Projective update of one block: the voxel centres of its needed octants, four (a row of an
+/// octant) at a time. The rows of an octant wholly in free space get the free-space update
+/// without projection; the others are projected and their four voxels classified at once (SIMD,
+/// no branches): free space (a hit more than τ behind the voxel, or a ray without hit that
+/// carves this far) gets the free-space update (d = τ, no depth-image work), the truncation
+/// band the full update, the rest nothing. Returns the number of voxels updated.
 std::size_t integrate_block(const FrameSetup& s, const BlockCandidate& cand, double voxel_size,
                             TsdfLayer::BlockT& block) {
   const Vec3i& b = cand.index;
@@ -586,92 +839,90 @@ std::size_t integrate_block(const FrameSetup& s, const BlockCandidate& cand, dou
   const Vec3f step_x = s.rot_t.col(0) * s.v, step_y = s.rot_t.col(1) * s.v,
               step_z = s.rot_t.col(2) * s.v;
   const float tau = s.tau, v = s.v;
-  const float dropoff_span = tau - v;
+  const float u_max = static_cast<float>(s.w) - 1.f, v_max = static_cast<float>(s.h) - 1.f;
+  const float fw = static_cast<float>(s.w), fh = static_cast<float>(s.h);
   std::size_t count = 0;
   constexpr int kHalf = kBlockSide / 2;
+  constexpr unsigned kAll = (1u << kHalf) - 1;
+  static_assert(kHalf == 4, "a row of an octant is one F4");
+  using simd::F4, simd::M4;
+  const F4 max_range_v = simd::splat(s.max_range), tau_v = simd::splat(tau),
+           neg_tau_v = simd::splat(-tau), no_hit_v = simd::splat(s.no_hit_range);
+  const F4 zero = simd::splat(0.f), min_z = simd::splat(1e-6f);
+  const F4 fw_v = simd::splat(fw), fh_v = simd::splat(fh);
+  const F4 u_max_v = simd::splat(u_max), v_max_v = simd::splat(v_max);
+  const M4 carve_m = simd::mask(s.carve);
   for (int octant = 0; octant < 8; ++octant) {
     if (!((cand.octants >> octant) & 1)) continue;
     const int ox = (octant & 1) * kHalf, oy = ((octant >> 1) & 1) * kHalf,
               oz = ((octant >> 2) & 1) * kHalf;
     const bool free_octant = (cand.free_octants >> octant) & 1;
+    const Eigen::Array4f lxs = Eigen::Array4f(0.f, 1.f, 2.f, 3.f) + static_cast<float>(ox);
+    const Eigen::Array4f pxs = p0.x() + lxs * v;
+    const Eigen::Array4f pxs2 = pxs.square();
+    const Eigen::Array4f czs_x = lxs * step_x.z();
     for (int lz = oz; lz < oz + kHalf; ++lz) {
+      const float pz = p0.z() + lz * v;
+      const bool row_above_floor =
+          s.floor_on && s.carve && pz < 0.f && static_cast<float>(x0.z()) + lz * v >= s.floor_z;
       for (int ly = oy; ly < oy + kHalf; ++ly) {
         const Vec3f c_row = c0 + static_cast<float>(ly) * step_y + static_cast<float>(lz) * step_z;
-        const float py = p0.y() + ly * v, pz = p0.z() + lz * v;
-        const bool row_above_floor =
-            s.floor_on && s.carve && pz < 0.f && static_cast<float>(x0.z()) + lz * v >= s.floor_z;
-        TsdfVoxel* row_voxels = &block.at(local_linear(0, ly, lz));
-        // The four voxels of the octant's row at once (SIMD): projection and range.
-        const Eigen::Array4f lxs = Eigen::Array4f(0.f, 1.f, 2.f, 3.f) + static_cast<float>(ox);
-        const Eigen::Array4f cz = c_row.z() + lxs * step_x.z();
-        const Eigen::Array4f inv_zs = cz.inverse();
-        const Eigen::Array4f ufs = s.fx * (c_row.x() + lxs * step_x.x()) * inv_zs + s.cx;
-        const Eigen::Array4f vfs = s.fy * (c_row.y() + lxs * step_x.y()) * inv_zs + s.cy;
-        const Eigen::Array4f pxs = p0.x() + lxs * v;
-        const Eigen::Array4f rvs = (pxs.square() + (py * py + pz * pz)).sqrt();
+        const Eigen::Array4f cz = c_row.z() + czs_x;
+        const float py = p0.y() + ly * v;
+        TsdfVoxel* row_voxels = &block.at(local_linear(ox, ly, lz));
+        const Eigen::Array4f rvs = (pxs2 + (py * py + pz * pz)).sqrt();
         const Eigen::Array4f inv_rs = rvs.inverse();
+        // Unit directions camera → voxel.
+        const Eigen::Array4f dx = pxs * inv_rs, dy = py * inv_rs, dz = pz * inv_rs;
+        Eigen::Array4f wts = Eigen::Array4f::Ones();
+        if (s.inverse_square) wts = cz.max(0.1f).square().inverse();
         if (free_octant) {
-          for (int k = 0; k < kHalf; ++k) {
-            float wt = 1.f;
-            if (s.inverse_square) {
-              const float zc = std::max(cz[k], 0.1f);
-              wt = 1.f / (zc * zc);
-            }
-            const float inv_r = inv_rs[k];
-            update_voxel(row_voxels[ox + k], tau, wt, Vec3f(pxs[k] * inv_r, py * inv_r, pz * inv_r),
-                         s.max_weight);
-          }
+          update_free_lanes(row_voxels, kAll, tau, wts, dx, dy, dz, s.max_weight);
           count += kHalf;
           continue;
         }
-        for (int k = 0; k < kHalf; ++k) {
-          const int lx = ox + k;
-          const float czk = cz[k], uf = ufs[k], vf = vfs[k], rv = rvs[k];
-          if (czk <= 1e-6f) continue;
-          if (!(uf >= 0.f && vf >= 0.f && uf < s.w && vf < s.h)) continue;
-          if (rv > s.max_range) continue;
-          const float inv_z = inv_zs[k];
-          const float zm =
-              s.depth[static_cast<std::size_t>(vf) * s.w + static_cast<std::size_t>(uf)];
-          const float to_range = rv * inv_z;  // depth → range along this voxel's ray
-          const float hit_range = zm * to_range;
-          float sdf;
-          bool measured = false;
-          if (zm > 0.f && hit_range <= s.max_range) {  // +inf (no hit) fails the range test
-            sdf = (zm - czk) * to_range;
-            if (sdf < -tau) continue;
-            if (sdf > tau && !s.carve) continue;
-            // Inside the band, skip voxels that project next to a depth discontinuity (a
-            // silhouette): their nearest pixel may have seen another surface.
-            if (sdf < tau && near_discontinuity(s, uf, vf, zm)) continue;
-            measured = sdf < tau;
-          } else {
-            // Down to the stated floor, or within the plain no-hit range.
-            if (!row_above_floor && rv > s.no_hit_range) continue;
-            sdf = tau;
-          }
-          const float sdf_c = std::min(sdf, tau);
-          float wt = 1.f;
-          if (s.inverse_square) {
-            const float zc = std::max(czk, 0.1f);
-            wt = 1.f / (zc * zc);
-          }
-          if (s.dropoff && sdf_c < -v && tau > v) wt *= (tau + sdf_c) / dropoff_span;
-          // Grazing views stretch projective distances by 1/cos: trust them less.
-          float cosine = -1.f;
-          if (measured && s.need_cosine) {
-            cosine = incidence_cosine(s, static_cast<int>(uf), static_cast<int>(vf));
-            if (s.incidence_weighting) wt *= std::max(cosine, 0.05f);
-          }
-          if (!(wt > 0.f)) continue;
-          TsdfVoxel& vox = row_voxels[lx];
-          const float inv_r = inv_rs[k];
-          update_voxel(vox, sdf_c, wt, Vec3f(pxs[k] * inv_r, py * inv_r, pz * inv_r), s.max_weight);
-          if (s.best_view && measured && std::abs(sdf) <= s.band && hit_range <= s.best_range &&
-              cosine >= 0.f) {
-            update_best_view(vox, cosine, hit_range);
-          }
-          ++count;
+        const Eigen::Array4f inv_zs = cz.inverse();
+        const Eigen::Array4f ufs = s.fx * (c_row.x() + lxs * step_x.x()) * inv_zs + s.cx;
+        const Eigen::Array4f vfs = s.fy * (c_row.y() + lxs * step_x.y()) * inv_zs + s.cy;
+        // The four lanes at once (SIMD): which voxels are free space, which are in the band.
+        const F4 czv = simd::load(cz.data()), ufv = simd::load(ufs.data()),
+                 vfv = simd::load(vfs.data()), rvv = simd::load(rvs.data());
+        const M4 valid = (czv > min_z) & (ufv >= zero) & (vfv >= zero) & (ufv < fw_v) &
+                         (vfv < fh_v) & (rvv <= max_range_v);
+        // Clamped into the image (max first: NaN → 0) so every lane's load is safe.
+        std::int32_t ius[kHalf], ivs[kHalf];
+        simd::truncate(ius, simd::min(simd::max(ufv, zero), u_max_v));
+        simd::truncate(ivs, simd::min(simd::max(vfv, zero), v_max_v));
+        auto depth_at = [&](int k) {
+          return s.depth[static_cast<std::size_t>(ivs[k]) * static_cast<std::size_t>(s.w) +
+                         static_cast<std::size_t>(ius[k])];
+        };
+        const F4 zmv = simd::set4(depth_at(0), depth_at(1), depth_at(2), depth_at(3));
+        const F4 to_range = rvv * simd::load(inv_zs.data());  // depth → range
+        const F4 hit_range = zmv * to_range;
+        // +inf (no hit) and NaN fail the range test.
+        const M4 hit = (zmv > zero) & (hit_range <= max_range_v);
+        const F4 sdf = (zmv - czv) * to_range;
+        const M4 free_hit = hit & carve_m & (sdf >= tau_v);
+        // Rays with no hit carve down to the stated floor, or within the plain no-hit range.
+        const M4 free_miss = simd::and_not(simd::mask(row_above_floor) | (rvv <= no_hit_v), hit);
+        const M4 band = simd::and_not(hit & (sdf >= neg_tau_v) & (sdf <= tau_v), free_hit);
+        const unsigned free_mask = simd::bits(valid & (free_hit | free_miss));
+        const unsigned band_mask = simd::bits(valid & band);
+        float zms[kHalf], sdfs[kHalf], hit_ranges[kHalf];
+        if (band_mask) {
+          simd::store(zms, zmv);
+          simd::store(sdfs, sdf);
+          simd::store(hit_ranges, hit_range);
+        }
+        if (free_mask) {
+          update_free_lanes(row_voxels, free_mask, tau, wts, dx, dy, dz, s.max_weight);
+          count += static_cast<std::size_t>(std::popcount(free_mask));
+        }
+        for (unsigned m = band_mask; m != 0; m &= m - 1) {
+          const int k = std::countr_zero(m);
+          count += update_band_voxel(s, row_voxels[k], cz[k], ufs[k], vfs[k], zms[k], sdfs[k],
+                                     hit_ranges[k], Vec3f(dx[k], dy[k], dz[k]));
         }
       }
     }
