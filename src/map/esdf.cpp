@@ -247,49 +247,86 @@ Esdf::Esdf(const TsdfMap& tsdf, const EsdfParams& params)
   }
 }
 
-std::optional<DistanceSample> Esdf::query(const Vec3d& p) const {
-  const double v = layer_.voxel_size();
+namespace {
+
+/// The distances at the 8 voxel centres around p (c[i][j][k], i along x) and p's fractions
+/// between them; false where one is unknown. `find` maps a block index to its block (or null).
+template <typename FindBlock>
+bool corner_distances(double v, const Vec3d& p, FindBlock&& find, double (&c)[2][2][2], Vec3d& f) {
   const Vec3d q = p / v - Vec3d::Constant(0.5);
   const Vec3d base_d(std::floor(q.x()), std::floor(q.y()), std::floor(q.z()));
-  const Vec3d f = q - base_d;
+  f = q - base_d;
   const Vec3i base = base_d.cast<int>();
-  double c[2][2][2];
-  const EsdfLayer::BlockT* cached = nullptr;
-  Vec3i cached_index(std::numeric_limits<int>::min(), 0, 0);
   for (int k = 0; k < 2; ++k) {
     for (int j = 0; j < 2; ++j) {
       for (int i = 0; i < 2; ++i) {
         const Vec3i g = base + Vec3i(i, j, k);
-        const Vec3i b = block_of_voxel(g);
-        if (b != cached_index) {
-          cached = layer_.find_block(b);
-          cached_index = b;
-        }
-        if (!cached) return std::nullopt;
-        const EsdfVoxel& e = cached->at(local_linear(g));
-        if (!e.known()) return std::nullopt;
+        const EsdfLayer::BlockT* block = find(block_of_voxel(g));
+        if (!block) return false;
+        const EsdfVoxel& e = block->at(local_linear(g));
+        if (!e.known()) return false;
         c[i][j][k] = e.distance_m;
       }
     }
   }
+  return true;
+}
+
+/// Trilinear interpolation of the corners: the value and the partial sums its gradient uses.
+struct Trilinear {
+  double c00, c10, c01, c11, c0, c1, value;
+};
+Trilinear trilinear(const double (&c)[2][2][2], const Vec3d& f) {
   const double fx = f.x(), fy = f.y(), fz = f.z();
-  // Trilinear value and its exact derivative.
-  const double c00 = c[0][0][0] * (1 - fx) + c[1][0][0] * fx;
-  const double c10 = c[0][1][0] * (1 - fx) + c[1][1][0] * fx;
-  const double c01 = c[0][0][1] * (1 - fx) + c[1][0][1] * fx;
-  const double c11 = c[0][1][1] * (1 - fx) + c[1][1][1] * fx;
-  const double c0 = c00 * (1 - fy) + c10 * fy, c1 = c01 * (1 - fy) + c11 * fy;
+  Trilinear t;
+  t.c00 = c[0][0][0] * (1 - fx) + c[1][0][0] * fx;
+  t.c10 = c[0][1][0] * (1 - fx) + c[1][1][0] * fx;
+  t.c01 = c[0][0][1] * (1 - fx) + c[1][0][1] * fx;
+  t.c11 = c[0][1][1] * (1 - fx) + c[1][1][1] * fx;
+  t.c0 = t.c00 * (1 - fy) + t.c10 * fy;
+  t.c1 = t.c01 * (1 - fy) + t.c11 * fy;
+  t.value = t.c0 * (1 - fz) + t.c1 * fz;
+  return t;
+}
+
+}  // namespace
+
+std::optional<DistanceSample> Esdf::query(const Vec3d& p) const {
+  const double v = layer_.voxel_size();
+  const EsdfLayer::BlockT* cached = nullptr;
+  Vec3i cached_index(std::numeric_limits<int>::min(), 0, 0);
+  auto find = [&](const Vec3i& b) {
+    if (b != cached_index) {
+      cached = layer_.find_block(b);
+      cached_index = b;
+    }
+    return cached;
+  };
+  double c[2][2][2];
+  Vec3d f;
+  if (!corner_distances(v, p, find, c, f)) return std::nullopt;
+  const Trilinear t = trilinear(c, f);
+  const double fy = f.y(), fz = f.z();
+  // The value and its exact derivative.
   DistanceSample s;
-  s.distance_m = c0 * (1 - fz) + c1 * fz;
+  s.distance_m = t.value;
   const double gx =
       ((c[1][0][0] - c[0][0][0]) * (1 - fy) * (1 - fz) + (c[1][1][0] - c[0][1][0]) * fy * (1 - fz) +
        (c[1][0][1] - c[0][0][1]) * (1 - fy) * fz + (c[1][1][1] - c[0][1][1]) * fy * fz);
-  const double gy = ((c10 - c00) * (1 - fz) + (c11 - c01) * fz);
-  const double gz = c1 - c0;
+  const double gy = ((t.c10 - t.c00) * (1 - fz) + (t.c11 - t.c01) * fz);
+  const double gz = t.c1 - t.c0;
   const Vec3d g = Vec3d(gx, gy, gz) / v;
   const double norm = g.norm();
   s.gradient = norm > 1e-9 ? Vec3d(g / norm) : Vec3d::Zero();
   return s;
+}
+
+std::optional<double> Esdf::distance(const Vec3d& p, EsdfBlockCache& cache) const {
+  double c[2][2][2];
+  Vec3d f;
+  auto find = [&](const Vec3i& b) { return cache.find(layer_, b); };
+  if (!corner_distances(layer_.voxel_size(), p, find, c, f)) return std::nullopt;
+  return trilinear(c, f).value;
 }
 
 std::optional<Vec3d> Esdf::gradient_at(const Vec3i& g) const {

@@ -40,14 +40,19 @@ traj::DroneTrajectory trajectory_of(const sim::Flight& flight) {
 }
 
 namespace {
-/// Collisions: steps through the mesh, or samples within 5 cm of it.
-int collisions_of(const eval::Validation& audit, const traj::DroneTrajectory& t,
-                  const sim::RayCaster& world) {
-  int n = audit.crossings;
-  for (const auto& s : t.samples) {
-    if (world.closest_point(s.p.cast<float>(), 0.05f).distance_m <= 0.05f) ++n;
+/// Audits dp.trajectory against the ground truth: clearance and limits, and collisions (steps
+/// through the mesh, or samples within 5 cm of it).
+void audit(DronePlan& dp, const sim::RayCaster& world, double safety_radius_m, double v_max_mps,
+           double a_max_mps2) {
+  eval::ValidationParams vp;
+  vp.safety_radius_m = safety_radius_m;
+  vp.v_max_mps = v_max_mps;
+  vp.a_max_mps2 = a_max_mps2;
+  dp.audit = eval::validate(dp.trajectory, world, vp);
+  dp.collisions = dp.audit.crossings;
+  for (const auto& s : dp.trajectory.samples) {
+    if (world.closest_point(s.p.cast<float>(), 0.05f).distance_m <= 0.05f) ++dp.collisions;
   }
-  return n;
 }
 }  // namespace
 
@@ -72,12 +77,7 @@ void execute(DronePlan& dp, const sim::RayCaster& world, const PipelineParams& p
   }
   dp.flight = sim::follow(reference, p.follower_lag_s);
   dp.captures = sim::trigger_by_time(dp.flight, 1.0 / p.trigger_hz);
-  eval::ValidationParams vp;
-  vp.safety_radius_m = p.safety_radius_m;
-  vp.v_max_mps = p.v_max_mps;
-  vp.a_max_mps2 = p.a_max_mps2;
-  dp.audit = eval::validate(dp.trajectory, world, vp);
-  dp.collisions = collisions_of(dp.audit, dp.trajectory, world);
+  audit(dp, world, p.safety_radius_m, p.v_max_mps, p.a_max_mps2);
 }
 
 std::vector<DronePlan> audit_recon(const recon::ReconPlan& recon, const sim::RayCaster& world,
@@ -88,12 +88,7 @@ std::vector<DronePlan> audit_recon(const recon::ReconPlan& recon, const sim::Ray
     dp.id = d.id;
     dp.trajectory = trajectory_of(d.flight);
     if (dp.trajectory.samples.empty()) continue;
-    eval::ValidationParams vp;
-    vp.safety_radius_m = p.safety_radius_m;
-    vp.v_max_mps = p.recon_speed_mps;
-    vp.a_max_mps2 = p.recon_accel_mps2;
-    dp.audit = eval::validate(dp.trajectory, world, vp);
-    dp.collisions = collisions_of(dp.audit, dp.trajectory, world);
+    audit(dp, world, p.safety_radius_m, p.recon_speed_mps, p.recon_accel_mps2);
     out.push_back(std::move(dp));
   }
   return out;

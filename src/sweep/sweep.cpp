@@ -11,7 +11,6 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
-#include <array>
 #include <chrono>
 #include <cmath>
 #include <optional>
@@ -47,10 +46,9 @@ sim::CameraPose pose_of(const Vec3d& p, const Aim& a) {
   return pose;
 }
 
-/// Distances sampled along one line of the checks. On the ESDF this is Esdf::query's trilinear
-/// distance (the same arithmetic, without the gradient the checks do not use), with the blocks
-/// it reads kept in a direct-mapped cache of 2³ slots: the samples of a line fall in the same
-/// few blocks, so most need no hash look-up. Any other field (a subclass too) is asked directly.
+/// Distances sampled along one line of the checks: on the ESDF, Esdf::distance (query()'s value
+/// without the gradient the checks do not use) through a block cache, as the samples of a line
+/// fall in the same few blocks; any other field (a subclass too) is asked directly.
 class LineSampler {
  public:
   explicit LineSampler(const map::DistanceField& field)
@@ -59,53 +57,15 @@ class LineSampler {
                                                  : nullptr) {}
 
   std::optional<double> distance(const Vec3d& p) {
-    if (!esdf_) {
-      const auto s = field_.query(p);
-      return s ? std::optional<double>(s->distance_m) : std::nullopt;
-    }
-    const double v = esdf_->layer().voxel_size();
-    const Vec3d q = p / v - Vec3d::Constant(0.5);
-    const Vec3d base_d(std::floor(q.x()), std::floor(q.y()), std::floor(q.z()));
-    const Vec3d f = q - base_d;
-    const Vec3i base = base_d.cast<int>();
-    double c[2][2][2];
-    for (int k = 0; k < 2; ++k)
-      for (int j = 0; j < 2; ++j)
-        for (int i = 0; i < 2; ++i) {
-          const Vec3i g = base + Vec3i(i, j, k);
-          const map::EsdfLayer::BlockT* blk = block(map::block_of_voxel(g));
-          if (!blk) return std::nullopt;
-          const map::EsdfVoxel& e = blk->at(map::local_linear(g));
-          if (!e.known()) return std::nullopt;
-          c[i][j][k] = e.distance_m;
-        }
-    const double fx = f.x(), fy = f.y(), fz = f.z();
-    const double c00 = c[0][0][0] * (1 - fx) + c[1][0][0] * fx;
-    const double c10 = c[0][1][0] * (1 - fx) + c[1][1][0] * fx;
-    const double c01 = c[0][0][1] * (1 - fx) + c[1][0][1] * fx;
-    const double c11 = c[0][1][1] * (1 - fx) + c[1][1][1] * fx;
-    const double c0 = c00 * (1 - fy) + c10 * fy, c1 = c01 * (1 - fy) + c11 * fy;
-    return c0 * (1 - fz) + c1 * fz;
+    if (esdf_) return esdf_->distance(p, cache_);
+    const auto s = field_.query(p);
+    return s ? std::optional<double>(s->distance_m) : std::nullopt;
   }
 
  private:
-  const map::EsdfLayer::BlockT* block(const Vec3i& b) {
-    Slot& s = cache_[(b.x() & 1) | (b.y() & 1) << 1 | (b.z() & 1) << 2];
-    if (!s.valid || s.key != b) {
-      s.key = b;
-      s.block = esdf_->layer().find_block(b);
-      s.valid = true;
-    }
-    return s.block;
-  }
-  struct Slot {
-    Vec3i key = Vec3i::Zero();
-    const map::EsdfLayer::BlockT* block = nullptr;
-    bool valid = false;
-  };
   const map::DistanceField& field_;
   const map::Esdf* esdf_;
-  std::array<Slot, 8> cache_{};
+  map::EsdfBlockCache cache_;
 };
 
 struct Checker {

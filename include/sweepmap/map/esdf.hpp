@@ -14,6 +14,7 @@
 #include <sweepmap/map/distance_field.hpp>
 #include <sweepmap/map/tsdf.hpp>
 
+#include <array>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -52,6 +53,30 @@ struct EsdfStats {
   std::size_t voxels_propagated = 0;  ///< voxels that received a site within the horizon
 };
 
+/// The blocks an ESDF lookup read last, so that samples close together (along a line) need few
+/// hash look-ups: direct-mapped, 2³ slots chosen by the parity of the block index. One per
+/// thread; valid for one Esdf.
+class EsdfBlockCache {
+ public:
+  const EsdfLayer::BlockT* find(const EsdfLayer& layer, const Vec3i& b) {
+    Slot& s = slots_[(b.x() & 1) | (b.y() & 1) << 1 | (b.z() & 1) << 2];
+    if (!s.valid || s.key != b) {
+      s.key = b;
+      s.block = layer.find_block(b);
+      s.valid = true;
+    }
+    return s.block;
+  }
+
+ private:
+  struct Slot {
+    Vec3i key = Vec3i::Zero();
+    const EsdfLayer::BlockT* block = nullptr;
+    bool valid = false;
+  };
+  std::array<Slot, 8> slots_{};
+};
+
 /// Built once from a TSDF; all queries are const and thread-safe.
 class Esdf : public DistanceField {
  public:
@@ -59,6 +84,8 @@ class Esdf : public DistanceField {
   explicit Esdf(const TsdfMap& tsdf, const EsdfParams& params = {});
 
   std::optional<DistanceSample> query(const Vec3d& p) const override;
+  /// query()'s distance alone (the same value, bit for bit), reading blocks through `cache`.
+  std::optional<double> distance(const Vec3d& p, EsdfBlockCache& cache) const;
   double max_distance_m() const override { return max_distance_m_; }
 
   /// Distance at voxel g (nullopt when unknown).
