@@ -76,7 +76,6 @@ class LatticeIndex final : public RadiusIndex {
     }
     rows_.assign(keys_.size(), {});
     slots_.resize(keys_.size());
-    unlabelled_count_.assign(keys_.size(), 0);
     for (std::size_t i = 0; i < n; ++i) {
       const Vec3i& g = voxel[i];
       const std::int32_t k = where_[i].block;
@@ -85,10 +84,13 @@ class LatticeIndex final : public RadiusIndex {
       if (row & (1u << lx)) return;  // two points in one voxel
       row = static_cast<std::uint8_t>(row | (1u << lx));
       slots_[k][lx + 8 * (ly + 8 * lz)] = static_cast<std::uint32_t>(i);
-      ++unlabelled_count_[k];
       where_[i] = {k, static_cast<std::uint8_t>(lx), static_cast<std::uint8_t>(ly),
                    static_cast<std::uint8_t>(lz)};
     }
+    rows_present_.assign(keys_.size(), 0);
+    for (std::size_t k = 0; k < keys_.size(); ++k)
+      for (int b = 0; b < 64; ++b)
+        if (rows_[k][b]) rows_present_[k] |= std::uint64_t{1} << b;
     neighbours_.resize(keys_.size());
     for (std::size_t k = 0; k < keys_.size(); ++k)
       for (int dz = -1; dz <= 1; ++dz)
@@ -98,8 +100,10 @@ class LatticeIndex final : public RadiusIndex {
             neighbours_[k][(dx + 1) + 3 * ((dy + 1) + 3 * (dz + 1))] =
                 it == blocks.end() ? -1 : it->second;
           }
+    // The ball's integer stencil: per row offset (dy, dz) its half width w (|dx| ≤ w), or −1.
     const double r2 = radius_voxels * radius_voxels + 1e-9;
     const int r = static_cast<int>(std::floor(radius_voxels + 1e-9));
+    half_width_.fill(-1);
     for (int dz = -r; dz <= r; ++dz)
       for (int dy = -r; dy <= r; ++dy) {
         const double rem = r2 - dy * dy - dz * dz;
@@ -107,20 +111,18 @@ class LatticeIndex final : public RadiusIndex {
         int w = static_cast<int>(std::floor(std::sqrt(rem)));
         while (static_cast<double>((w + 1) * (w + 1)) <= rem) ++w;
         while (w > 0 && static_cast<double>(w * w) > rem) --w;
+        half_width_[(dy + kSide) + kSpan * (dz + kSide)] = static_cast<std::int8_t>(w);
         stencil_.push_back({dy, dz, w, (1u << (2 * w + 1)) - 1u});
       }
-    // The stencil's rows resolved for each (y, z) of the query voxel in its block.
+    // For a query voxel at (y, z) of its block: the rows of each of the 3 × 3 block columns
+    // (along x) the stencil reaches, as 64-bit row masks (bit ly + 8·lz).
     for (int z = 0; z < kSide; ++z)
       for (int y = 0; y < kSide; ++y)
         for (const Row& row : stencil_) {
           const int yy = y + row.dy, zz = z + row.dz;
           const int oy = yy < 0 ? 0 : (yy >= kSide ? 2 : 1),
                     oz = zz < 0 ? 0 : (zz >= kSide ? 2 : 1);
-          row_table_[y + 8 * z].push_back({static_cast<std::uint8_t>(3 * (oy + 3 * oz)),
-                                           static_cast<std::uint8_t>((yy & 7) + 8 * (zz & 7)),
-                                           static_cast<std::uint8_t>(kSide - row.w),
-                                           row.dy == 0 && row.dz == 0, row.mask,
-                                           static_cast<std::uint8_t>(oy + 3 * oz)});
+          reach_[y + 8 * z][oy + 3 * oz] |= std::uint64_t{1} << ((yy & 7) + 8 * (zz & 7));
         }
     ok_ = true;
   }
@@ -128,35 +130,33 @@ class LatticeIndex final : public RadiusIndex {
 
   void query(std::uint32_t i, std::vector<std::uint32_t>& out) const override {
     out.clear();
-    visit(rows_, i, [&](int blk, int lin) { out.push_back(slots_[blk][lin]); });
+    visit(rows_, rows_present_, i, [&](int blk, int lin) { out.push_back(slots_[blk][lin]); });
   }
   std::size_t count(std::uint32_t i, std::vector<std::uint32_t>&) const override {
     std::size_t c = 0;
-    rows(rows_, i, [&](const std::array<std::int32_t, 3>&, std::uint32_t bits, int, int) {
-      // Byte-table popcount: the library is built for baseline x86-64 (no POPCNT).
-      c += kBits[bits & 0xFF] + kBits[(bits >> 8) & 0xFF] + kBits[bits >> 16];
-    });
+    rows(rows_, rows_present_, i,
+         [&](const std::array<std::int32_t, 3>&, std::uint32_t bits, int, int) {
+           // Byte-table popcount: the library is built for baseline x86-64 (no POPCNT).
+           c += kBits[bits & 0xFF] + kBits[(bits >> 8) & 0xFF] + kBits[bits >> 16];
+         });
     return c;
   }
   void query_unlabelled(std::uint32_t i, std::vector<std::uint32_t>& out) const override {
     out.clear();
-    // The block columns (3 blocks along x) that still hold unlabelled points: the stencil rows
-    // of the others are empty and are skipped.
-    const auto& nb = neighbours_[where_[i].block];
-    std::uint32_t columns = 0;
-    for (int k = 0; k < 27; ++k)
-      if (nb[k] >= 0 && unlabelled_count_[nb[k]]) columns |= 1u << (k / 3);
-    if (!columns) return;
-    visit(
-        unlabelled_.empty() ? rows_ : unlabelled_, i,
-        [&](int blk, int lin) { out.push_back(slots_[blk][lin]); }, columns);
+    if (unlabelled_.empty()) return query(i, out);
+    visit(unlabelled_, unlabelled_present_, i,
+          [&](int blk, int lin) { out.push_back(slots_[blk][lin]); });
   }
   void mark_labelled(std::uint32_t i) override {
-    if (unlabelled_.empty()) unlabelled_ = rows_;
+    if (unlabelled_.empty()) {
+      unlabelled_ = rows_;
+      unlabelled_present_ = rows_present_;
+    }
     const Where& at = where_[i];
-    std::uint8_t& row = unlabelled_[at.block][at.y + 8 * at.z];
-    if (row & (1u << at.x)) --unlabelled_count_[at.block];
+    const int byte = at.y + 8 * at.z;
+    std::uint8_t& row = unlabelled_[at.block][byte];
     row &= static_cast<std::uint8_t>(~(1u << at.x));
+    if (!row) unlabelled_present_[at.block] &= ~(std::uint64_t{1} << byte);
   }
   /// Neighbour counts of all points, block by block: the rows of a block's 3³ neighbourhood
   /// are gathered once into 24-bit words, then each point's count is a popcount per stencil row.
@@ -205,15 +205,6 @@ class LatticeIndex final : public RadiusIndex {
     int dy, dz, w;
     std::uint32_t mask;  ///< 2w + 1 low bits
   };
-  /// A stencil row for a query voxel at a given (y, z) in its block: the first of its three
-  /// blocks in the 3³ neighbour table, the row's byte in those blocks, the shift of the mask
-  /// (8 − w, plus the query's x) and whether it is the query's own row.
-  struct RowRef {
-    std::uint8_t base, byte, shift;
-    bool self;
-    std::uint32_t mask;
-    std::uint8_t column;  ///< base / 3: which of the 3 × 3 block columns (along x) it reads
-  };
   struct IndexHash {
     std::size_t operator()(const Vec3i& b) const {
       const std::uint64_t h =
@@ -233,52 +224,83 @@ class LatticeIndex final : public RadiusIndex {
     return t;
   }();
 
-  /// Only the stencil rows of the block columns set in `columns` (bit oy + 3·oz) are read.
+  /// Rows are visited in the order (dz, dy) and bits by x, whatever the occupancy: the
+  /// expansion's result depends on the order its candidates come in. Rows that are empty in all
+  /// three blocks of their column (from the per-block masks `present`) are skipped unread: on a
+  /// surface most of the ball's rows are.
   template <typename F>
-  void rows(const Rows& bitmap, std::uint32_t i, F&& f, std::uint32_t columns = 0x1FF) const {
+  void rows(const Rows& bitmap, const std::vector<std::uint64_t>& present, std::uint32_t i,
+            F&& f) const {
     static constexpr std::array<std::uint8_t, 64> kEmpty{};
     const Where& at = where_[i];
     const auto& nb = neighbours_[at.block];
-    // The 3³ blocks' rows once per query (missing blocks read as empty), so a stencil row is
-    // three loads without branches.
-    std::array<const std::uint8_t*, 27> row_of;
-    for (int k = 0; k < 27; ++k) row_of[k] = nb[k] >= 0 ? bitmap[nb[k]].data() : kEmpty.data();
-    for (const RowRef& r : row_table_[at.y + 8 * at.z]) {
-      if (!(columns >> r.column & 1u)) continue;
-      const std::uint32_t word = static_cast<std::uint32_t>(row_of[r.base][r.byte]) |
-                                 static_cast<std::uint32_t>(row_of[r.base + 1][r.byte]) << 8 |
-                                 static_cast<std::uint32_t>(row_of[r.base + 2][r.byte]) << 16;
-      std::uint32_t bits = word & (r.mask << (at.x + r.shift));
-      bits &= ~(static_cast<std::uint32_t>(r.self) << (at.x + kSide));
-      if (bits)
-        f(std::array<std::int32_t, 3>{nb[r.base], nb[r.base + 1], nb[r.base + 2]}, bits, r.byte & 7,
-          r.byte >> 3);
+    const auto& reach = reach_[at.y + 8 * at.z];
+    const int x = at.x;
+    for (int oz = 0; oz < 3; ++oz) {
+      std::array<std::uint64_t, 3> m{};
+      std::uint64_t any = 0;
+      for (int oy = 0; oy < 3; ++oy) {
+        const int col = 3 * (oy + 3 * oz);
+        std::uint64_t rows_here = 0;
+        for (int ox = 0; ox < 3; ++ox)
+          if (nb[col + ox] >= 0) rows_here |= present[nb[col + ox]];
+        m[oy] = rows_here & reach[oy + 3 * oz];
+        any |= m[oy];
+      }
+      while (any) {
+        const int lz = std::countr_zero(any) >> 3;
+        any &= ~(std::uint64_t{0xFF} << (8 * lz));
+        const int dz = lz + kSide * (oz - 1) - at.z;
+        for (int oy = 0; oy < 3; ++oy) {
+          auto bytes = static_cast<std::uint32_t>((m[oy] >> (8 * lz)) & 0xFF);
+          if (!bytes) continue;
+          const int col = 3 * (oy + 3 * oz);
+          const std::array<std::int32_t, 3> blk{nb[col], nb[col + 1], nb[col + 2]};
+          const std::uint8_t* r0 = blk[0] >= 0 ? bitmap[blk[0]].data() : kEmpty.data();
+          const std::uint8_t* r1 = blk[1] >= 0 ? bitmap[blk[1]].data() : kEmpty.data();
+          const std::uint8_t* r2 = blk[2] >= 0 ? bitmap[blk[2]].data() : kEmpty.data();
+          while (bytes) {
+            const int ly = std::countr_zero(bytes);
+            bytes &= bytes - 1;
+            const int byte = ly + 8 * lz, dy = ly + kSide * (oy - 1) - at.y;
+            const int w = half_width_[(dy + kSide) + kSpan * (dz + kSide)];
+            const std::uint32_t word = static_cast<std::uint32_t>(r0[byte]) |
+                                       static_cast<std::uint32_t>(r1[byte]) << 8 |
+                                       static_cast<std::uint32_t>(r2[byte]) << 16;
+            std::uint32_t bits = word & (((1u << (2 * w + 1)) - 1u) << (x + kSide - w));
+            if (dy == 0 && dz == 0) bits &= ~(1u << (x + kSide));
+            if (bits) f(blk, bits, ly, lz);
+          }
+        }
+      }
     }
   }
   template <typename F>
-  void visit(const Rows& bitmap, std::uint32_t i, F&& f, std::uint32_t columns = 0x1FF) const {
-    rows(
-        bitmap, i,
-        [&](const std::array<std::int32_t, 3>& blk, std::uint32_t bits, int ly, int lz) {
-          while (bits) {
-            const int k = std::countr_zero(bits);
-            bits &= bits - 1;
-            f(blk[k >> 3], (k & 7) + 8 * (ly + 8 * lz));
-          }
-        },
-        columns);
+  void visit(const Rows& bitmap, const std::vector<std::uint64_t>& present, std::uint32_t i,
+             F&& f) const {
+    rows(bitmap, present, i,
+         [&](const std::array<std::int32_t, 3>& blk, std::uint32_t bits, int ly, int lz) {
+           while (bits) {
+             const int k = std::countr_zero(bits);
+             bits &= bits - 1;
+             f(blk[k >> 3], (k & 7) + 8 * (ly + 8 * lz));
+           }
+         });
   }
 
   bool ok_ = false;
   std::vector<Where> where_;
   std::vector<Vec3i> keys_;
   Rows rows_;
+  std::vector<std::uint64_t> rows_present_;  ///< per block: bit b set when rows_[k][b] ≠ 0
   Rows unlabelled_;  ///< rows_ without the points marked labelled (empty until the first)
-  std::vector<std::uint16_t> unlabelled_count_;  ///< per block: points not marked labelled
+  std::vector<std::uint64_t> unlabelled_present_;  ///< rows_present_ of unlabelled_
   std::vector<std::array<std::uint32_t, 512>> slots_;
   std::vector<std::array<std::int32_t, 27>> neighbours_;
   std::vector<Row> stencil_;
-  std::array<std::vector<RowRef>, 64> row_table_;
+  static constexpr int kSpan = 2 * kSide + 1;
+  std::array<std::int8_t, kSpan * kSpan> half_width_;     ///< per (dy, dz): w, or −1 outside
+  std::array<std::array<std::uint64_t, 9>, 64> reach_{};  ///< per query (y, z), per column
 };
 
 /// Cells one radius wide in a hash: a query scans the 27 cells around the point.
@@ -381,7 +403,8 @@ struct Growing {
 };
 
 void finish_cluster(Cluster& c, std::span<const Vec3d> p, std::span<const Vec3f> nrm) {
-  std::sort(c.members.begin(), c.members.end());
+  if (!std::is_sorted(c.members.begin(), c.members.end()))
+    std::sort(c.members.begin(), c.members.end());
   Vec3d sum = Vec3d::Zero(), cen = Vec3d::Zero();
   for (const auto m : c.members) {
     sum += nrm[m].cast<double>();
@@ -645,6 +668,10 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
     }
     clusters.push_back(std::move(c));
   }
+  // The members in index order (they joined in the expansion's order): one pass, no sorting.
+  for (auto& c : clusters) c.members.clear();
+  for (std::size_t i = 0; i < n; ++i)
+    if (label[i] >= 0) clusters[label[i]].members.push_back(static_cast<std::uint32_t>(i));
   finish_clusters(clusters, positions, normals);
 
   // Merge: small clusters join the adjacent big cluster with the closest mean normal.

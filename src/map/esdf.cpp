@@ -257,6 +257,22 @@ bool corner_distances(double v, const Vec3d& p, FindBlock&& find, double (&c)[2]
   const Vec3d base_d(std::floor(q.x()), std::floor(q.y()), std::floor(q.z()));
   f = q - base_d;
   const Vec3i base = base_d.cast<int>();
+  constexpr int m = kBlockSide - 1;
+  if ((base.x() & m) != m && (base.y() & m) != m && (base.z() & m) != m) {
+    // All eight corners in one block (most samples): one lookup, fixed strides.
+    const EsdfLayer::BlockT* block = find(block_of_voxel(base));
+    if (!block) return false;
+    const EsdfVoxel* e = &block->at(local_linear(base));
+    constexpr int sy = kBlockSide, sz = kBlockSide * kBlockSide;
+    for (int k = 0; k < 2; ++k)
+      for (int j = 0; j < 2; ++j)
+        for (int i = 0; i < 2; ++i) {
+          const EsdfVoxel& x = e[i + sy * j + sz * k];
+          if (!x.known()) return false;
+          c[i][j][k] = x.distance_m;
+        }
+    return true;
+  }
   for (int k = 0; k < 2; ++k) {
     for (int j = 0; j < 2; ++j) {
       for (int i = 0; i < 2; ++i) {

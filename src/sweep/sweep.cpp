@@ -51,13 +51,14 @@ sim::CameraPose pose_of(const Vec3d& p, const Aim& a) {
 /// fall in the same few blocks; any other field (a subclass too) is asked directly.
 class LineSampler {
  public:
-  explicit LineSampler(const map::DistanceField& field)
+  /// `cache`: a block cache to use instead of the sampler's own (it outlives the sampler).
+  explicit LineSampler(const map::DistanceField& field, map::EsdfBlockCache* cache = nullptr)
       : field_(field),
-        esdf_(typeid(field) == typeid(map::Esdf) ? static_cast<const map::Esdf*>(&field)
-                                                 : nullptr) {}
+        esdf_(typeid(field) == typeid(map::Esdf) ? static_cast<const map::Esdf*>(&field) : nullptr),
+        cache_(cache ? cache : &own_) {}
 
   std::optional<double> distance(const Vec3d& p) {
-    if (esdf_) return esdf_->distance(p, cache_);
+    if (esdf_) return esdf_->distance(p, *cache_);
     const auto s = field_.query(p);
     return s ? std::optional<double>(s->distance_m) : std::nullopt;
   }
@@ -65,19 +66,23 @@ class LineSampler {
  private:
   const map::DistanceField& field_;
   const map::Esdf* esdf_;
-  map::EsdfBlockCache cache_;
+  map::EsdfBlockCache own_;
+  map::EsdfBlockCache* cache_;
 };
 
 struct Checker {
   const map::DistanceField& field;
   double step, safety, vs;
+  /// One task's block cache, kept across its lines (they stay near one cluster); null: each
+  /// line has its own.
+  map::EsdfBlockCache* cache = nullptr;
 
   /// Smallest distance along the segment (−inf when it crosses unknown space).
   double segment_clearance(const Vec3d& a, const Vec3d& b) const {
     const double len = (b - a).norm();
     const int n = std::max(1, static_cast<int>(std::ceil(len / step)));
     double best = std::numeric_limits<double>::infinity();
-    LineSampler sampler(field);
+    LineSampler sampler(field, cache);
     for (int i = 0; i <= n; ++i) {
       const auto d = sampler.distance(a + (b - a) * (static_cast<double>(i) / n));
       if (!d) return -std::numeric_limits<double>::infinity();
@@ -92,7 +97,7 @@ struct Checker {
     const double len = d.norm() - stop_m;
     if (len <= 0.0) return true;
     const Vec3d u = d.normalized();
-    LineSampler sampler(field);
+    LineSampler sampler(field, cache);
     for (double t = 0.0; t <= len; t += step) {
       const auto s = sampler.distance(cam + u * t);
       if (s && *s < 0.25 * vs) return false;
@@ -183,7 +188,7 @@ std::vector<std::pair<double, double>> free_pieces(const Checker& chk, const Vec
   const double len = (b - a).norm();
   const int n = std::max(1, static_cast<int>(std::ceil(len / chk.step)));
   int start = -1;
-  LineSampler sampler(chk.field);
+  LineSampler sampler(chk.field, chk.cache);
   auto close = [&](int last) {
     if (start < 0) return;
     const double t0 = static_cast<double>(start) / n, t1 = static_cast<double>(last) / n;
@@ -459,8 +464,11 @@ SweepSet make_sweeps(const cluster::Clustering& c, std::span<const Vec3d> positi
   std::vector<ClusterSweeps> per(c.clusters.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, c.clusters.size(), 1),
                     [&](const tbb::blocked_range<std::size_t>& r) {
+                      map::EsdfBlockCache cache;
+                      Checker local = chk;
+                      local.cache = &cache;
                       for (std::size_t i = r.begin(); i < r.end(); ++i)
-                        per[i] = sweeps_of(c.clusters[i], positions, voxel_size_m, params, chk);
+                        per[i] = sweeps_of(c.clusters[i], positions, voxel_size_m, params, local);
                     });
   SweepSet out;
   std::size_t seen = 0, total = 0;
