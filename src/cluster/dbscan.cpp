@@ -14,6 +14,7 @@
 #include <map>
 #include <memory>
 #include <numeric>
+#include <queue>
 #include <unordered_map>
 
 namespace sweepmap::cluster {
@@ -36,6 +37,11 @@ class RadiusIndex {
     query(i, out);
   }
   virtual void mark_labelled(std::uint32_t) {}
+  /// For the expansion: query_unlabelled() may leave out a hidden point until it is shown again
+  /// (both false when the index cannot hide points).
+  virtual bool hide_supported() const { return false; }
+  virtual void hide(std::uint32_t) {}
+  virtual void show(std::uint32_t) {}
   /// Neighbour counts of all points at once (in parallel); false when not provided.
   virtual bool count_all(std::vector<std::uint32_t>&) const { return false; }
 };
@@ -147,16 +153,14 @@ class LatticeIndex final : public RadiusIndex {
     visit(unlabelled_, unlabelled_present_, i,
           [&](int blk, int lin) { out.push_back(slots_[blk][lin]); });
   }
-  void mark_labelled(std::uint32_t i) override {
-    if (unlabelled_.empty()) {
-      unlabelled_ = rows_;
-      unlabelled_present_ = rows_present_;
-    }
+  void mark_labelled(std::uint32_t i) override { clear_bit(i); }
+  bool hide_supported() const override { return true; }
+  void hide(std::uint32_t i) override { clear_bit(i); }
+  void show(std::uint32_t i) override {
     const Where& at = where_[i];
     const int byte = at.y + 8 * at.z;
-    std::uint8_t& row = unlabelled_[at.block][byte];
-    row &= static_cast<std::uint8_t>(~(1u << at.x));
-    if (!row) unlabelled_present_[at.block] &= ~(std::uint64_t{1} << byte);
+    unlabelled_[at.block][byte] |= static_cast<std::uint8_t>(1u << at.x);
+    unlabelled_present_[at.block] |= std::uint64_t{1} << byte;
   }
   /// Neighbour counts of all points, block by block: the rows of a block's 3³ neighbourhood
   /// are gathered once into 24-bit words, then each point's count is a popcount per stencil row.
@@ -197,6 +201,17 @@ class LatticeIndex final : public RadiusIndex {
 
  private:
   static constexpr int kSide = 8;
+  void clear_bit(std::uint32_t i) {
+    if (unlabelled_.empty()) {
+      unlabelled_ = rows_;
+      unlabelled_present_ = rows_present_;
+    }
+    const Where& at = where_[i];
+    const int byte = at.y + 8 * at.z;
+    std::uint8_t& row = unlabelled_[at.block][byte];
+    row &= static_cast<std::uint8_t>(~(1u << at.x));
+    if (!row) unlabelled_present_[at.block] &= ~(std::uint64_t{1} << byte);
+  }
   struct Where {
     std::int32_t block;
     std::uint8_t x, y, z;
@@ -385,6 +400,13 @@ class PclIndex final : public RadiusIndex {
   double radius_;
   pcl::KdTreeFLANN<pcl::PointXYZ> tree_;
 };
+
+/// The order in which LatticeIndex lists the neighbours of a point: by offset z, then y, then x.
+bool stencil_less(const Vec3i& a, const Vec3i& b) {
+  if (a.z() != b.z()) return a.z() < b.z();
+  if (a.y() != b.y()) return a.y() < b.y();
+  return a.x() < b.x();
+}
 
 /// The running statistics of one growing cluster.
 struct Growing {
@@ -634,6 +656,26 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
                         norm[i] = a.norm();
                       }
                     });
+  // Candidates far outside the tolerance are hidden from the queries while the cluster's mean
+  // normal cannot have turned enough to take them: tol ≤ τ, and d_j = 1 − n̂_j·n̂_c moves by at
+  // most |Δn̂_c|, so a candidate rejected with d_j ≥ τ + s stays rejected until the path length
+  // of n̂_c since then reaches s. It is shown again then (and when the cluster ends), so every
+  // decision is the one the full test would take: the result is unchanged, with far fewer
+  // candidates tested (most are the points of a neighbouring surface).
+  using Hidden = std::pair<double, std::uint32_t>;  // (path length to show it at, point)
+  std::priority_queue<Hidden, std::vector<Hidden>, std::greater<>> hidden;
+  constexpr double kSlackMargin = 1e-9;  // far above the rounding of d_j and the path length
+  // Voxel coordinates, to place a candidate shown again in a query's list (the lattice index
+  // hides points only when the points are voxel centres).
+  std::vector<Vec3i> cell;
+  double ball2 = 0.0;
+  if (index->hide_supported()) {
+    cell.resize(n);
+    const double inv = 1.0 / voxel_size_m;
+    for (std::size_t i = 0; i < n; ++i)
+      cell[i] = (positions[i] * inv - Vec3d::Constant(0.5)).array().round().cast<int>();
+    ball2 = params.radius_voxels * params.radius_voxels + 1e-9;
+  }
   for (const std::uint32_t seed : seeds) {
     if (label[seed] != kUnvisited || !core[seed]) continue;
     const int id = static_cast<int>(clusters.size());
@@ -648,24 +690,54 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
     Vec3d nc = g.mean_normal();
     double nc_norm = nc.norm();
     double tol = tolerance(g);
+    double path = 0.0;  // path length of n̂_c so far
     for (std::size_t head = 0; head < queue.size(); ++head) {
-      index->query_unlabelled(queue[head], nb);
-      for (const std::uint32_t j : nb) {
+      const std::uint32_t q = queue[head];
+      index->query_unlabelled(q, nb);
+      for (std::size_t at = 0; at < nb.size(); ++at) {
+        const std::uint32_t j = nb[at];
         if (label[j] != kUnvisited) continue;
         // cosine_distance(n_j, n_c) with both norms at hand.
         const Vec3d nj = normals[j].cast<double>();
         const double d = 1.0 - nj.dot(nc) / std::max(1e-12, norm[j] * nc_norm);
-        if (!(d < tol)) continue;
+        if (!(d < tol)) {
+          const double slack = d - params.tau - kSlackMargin;
+          if (slack > 0.0 && !cell.empty()) {
+            index->hide(j);
+            hidden.emplace(path + slack, j);
+          }
+          continue;
+        }
         label[j] = id;
         index->mark_labelled(j);
         g.add(nj, d);
+        const Vec3d before = nc / nc_norm;
         nc = g.mean_normal();
         nc_norm = nc.norm();
         tol = tolerance(g);
+        path += (nc / nc_norm - before).norm();
+        while (!hidden.empty() && hidden.top().first <= path) {
+          // Shown while this query's candidates are being tested: one that the full query
+          // would list after the current candidate goes into the rest of the list at its place
+          // (the list is in stencil order), as the full test would reach it there.
+          const std::uint32_t k = hidden.top().second;
+          hidden.pop();
+          index->show(k);
+          const Vec3i o = cell[k] - cell[q];
+          if (o.squaredNorm() > ball2) continue;
+          const auto after = [&](std::uint32_t a, std::uint32_t b) {
+            return stencil_less(cell[a] - cell[q], cell[b] - cell[q]);
+          };
+          if (!after(j, k)) continue;
+          nb.insert(std::upper_bound(nb.begin() + static_cast<std::ptrdiff_t>(at) + 1, nb.end(), k,
+                                     [&](std::uint32_t a, std::uint32_t b) { return after(a, b); }),
+                    k);
+        }
         c.members.push_back(j);
         if (core[j]) queue.push_back(j);
       }
     }
+    for (; !hidden.empty(); hidden.pop()) index->show(hidden.top().second);
     clusters.push_back(std::move(c));
   }
   // The members in index order (they joined in the expansion's order): one pass, no sorting.
