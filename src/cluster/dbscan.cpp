@@ -669,7 +669,7 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
   // hides points only when the points are voxel centres).
   std::vector<Vec3i> cell;
   double ball2 = 0.0;
-  if (index->hide_supported()) {
+  if (params.hide_far_candidates && index->hide_supported()) {
     cell.resize(n);
     const double inv = 1.0 / voxel_size_m;
     for (std::size_t i = 0; i < n; ++i)
@@ -704,6 +704,7 @@ Clustering perception_dbscan(std::span<const Vec3d> positions, std::span<const V
           const double slack = d - params.tau - kSlackMargin;
           if (slack > 0.0 && !cell.empty()) {
             index->hide(j);
+            ++out.hidden;
             hidden.emplace(path + slack, j);
           }
           continue;

@@ -165,6 +165,32 @@ TEST(PerceptionDbscan, LatticeIndexMatchesTheGridAndFallsBack) {
   EXPECT_EQ(c.clusters.size(), 2u);
 }
 
+TEST(PerceptionDbscan, HidingFarCandidatesChangesNothing) {
+  // On a real recon prior (facades, roofs, ground meeting at edges), the expansion with far
+  // candidates hidden from the lattice queries takes exactly the decisions of the full test.
+  const test::Prior prior = test::recon_prior(test::block_scene(), 0.25, 2);
+  analysis::AnalysisParams ap;
+  ap.range_m = prior.range_m;
+  const analysis::Targets t = analysis::targets_of(analysis::analyse(*prior.tsdf, *prior.esdf, ap));
+  ASSERT_GT(t.size(), 1000u);
+  for (const double tau : {0.4, 0.15}) {
+    DbscanParams on, off;
+    on.index = off.index = NeighbourIndex::VoxelLattice;
+    on.tau = off.tau = tau;
+    off.hide_far_candidates = false;
+    const Clustering a = perception_dbscan(t.positions, t.normals, t.voxel_size_m, on);
+    const Clustering b = perception_dbscan(t.positions, t.normals, t.voxel_size_m, off);
+    EXPECT_GT(a.hidden, 100u) << "tau " << tau;
+    EXPECT_EQ(b.hidden, 0u);
+    EXPECT_EQ(a.labels, b.labels) << "tau " << tau;
+    ASSERT_EQ(a.clusters.size(), b.clusters.size());
+    for (std::size_t k = 0; k < a.clusters.size(); ++k) {
+      EXPECT_EQ(a.clusters[k].members, b.clusters[k].members);
+      EXPECT_EQ(a.clusters[k].mean_normal, b.clusters[k].mean_normal);
+    }
+  }
+}
+
 TEST(PerceptionDbscan, DeterministicAndChecksInput) {
   const Points s = corner(0.2);
   const Clustering a = perception_dbscan(s.p, s.n, 0.2), b = perception_dbscan(s.p, s.n, 0.2);

@@ -73,6 +73,10 @@ struct DbscanParams {
   /// it; but on the bunker it changed the sweeps so that a transit flew 1.41 m from the true
   /// scene (safety radius 1.5 m), so it stays off until the planner's margins are fixed.
   bool split_edge_clusters = false;
+  /// Speed only, the clusters are the same either way: during the expansion (with the
+  /// VoxelLattice index), a candidate rejected with a cosine distance above τ by a margin is left
+  /// out of the neighbour queries until the cluster's mean normal has turned by that margin.
+  bool hide_far_candidates = true;
   double edge_bisector_max_deg = 20.0;
   NeighbourIndex index = NeighbourIndex::VoxelLattice;
 };
@@ -94,6 +98,7 @@ struct Clustering {
   std::size_t dropped = 0;        ///< small clusters dropped
   std::size_t reassigned = 0;     ///< points moved by the boundary refinement
   std::size_t edge_split = 0;     ///< edge clusters split between their two neighbours
+  std::size_t hidden = 0;         ///< candidates hidden from the queries (hide_far_candidates)
   int min_neighbours = 0;         ///< the ε used
   double seconds = 0.0;
   double index_seconds = 0.0;  ///< of which building the neighbour index + queries
