@@ -47,6 +47,15 @@ int run_evaluate(const EvaluateArgs& a, const GlobalOptions& global) {
                               {"min_clearance_m", d.audit.min_clearance_m},
                               {"collisions", d.collisions}});
   }
+  j["recon_per_drone"] = nlohmann::json::array();
+  for (const auto& d : ev.recon) {
+    j["recon_per_drone"].push_back({{"id", d.id},
+                                    {"length_m", d.trajectory.length_m},
+                                    {"time_s", d.trajectory.duration_s},
+                                    {"min_clearance_m", d.audit.min_clearance_m},
+                                    {"safety_violations", d.audit.clearance_violations},
+                                    {"collisions", d.collisions}});
+  }
   j["coverage_over_time"] = nlohmann::json::array();
   for (const auto& [t, c] : s.coverage_over_time)
     j["coverage_over_time"].push_back({{"t_s", t}, {"coverage", c}});

@@ -82,11 +82,20 @@ void execute(DronePlan& dp, const sim::RayCaster& world, const PipelineParams& p
 
 std::vector<DronePlan> audit_recon(const recon::ReconPlan& recon, const sim::RayCaster& world,
                                    const PipelineParams& p) {
-  std::vector<DronePlan> out;
+  std::vector<DronePlan> flights;
   for (const auto& d : recon.drones) {
     DronePlan dp;
     dp.id = d.id;
     dp.trajectory = trajectory_of(d.flight);
+    flights.push_back(std::move(dp));
+  }
+  return audit_recon(std::move(flights), world, p);
+}
+
+std::vector<DronePlan> audit_recon(std::vector<DronePlan> flights, const sim::RayCaster& world,
+                                   const PipelineParams& p) {
+  std::vector<DronePlan> out;
+  for (auto& dp : flights) {
     if (dp.trajectory.samples.empty()) continue;
     audit(dp, world, p.safety_radius_m, p.recon_speed_mps, p.recon_accel_mps2);
     out.push_back(std::move(dp));

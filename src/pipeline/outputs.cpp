@@ -36,6 +36,27 @@ Json capture_json(const sim::Capture& c, const Vec3d& origin) {
           {"pitch_deg", r3(c.pose.gimbal_pitch_deg)}};
 }
 
+/// Trajectory samples as plan.json lists them. Times are written to the millisecond: a sample
+/// less than that after the previous one (a piece boundary) would repeat its time, which readers
+/// reject.
+Json samples_json(const traj::DroneTrajectory& t, const Vec3d& origin, bool with_sweep) {
+  Json samples = Json::array();
+  double last_t = -std::numeric_limits<double>::infinity();
+  for (const auto& s : t.samples) {
+    if (r3(s.t_s) <= last_t) continue;
+    last_t = r3(s.t_s);
+    Json sj = {{"t", r3(s.t_s)},
+               {"p", vec(s.p + origin)},
+               {"v", vec(s.v)},
+               {"yaw_deg", r3(s.yaw_deg)},
+               {"gimbal_pitch_deg", r3(s.gimbal_pitch_deg)},
+               {"gimbal_yaw_deg", r3(s.gimbal_yaw_deg)}};
+    if (with_sweep) sj["sweep"] = s.sweep;
+    samples.push_back(std::move(sj));
+  }
+  return samples;
+}
+
 Json plan_json(const MissionResult& r, const Vec3d& origin) {
   Json j;
   j["version"] = kVersion;
@@ -52,22 +73,7 @@ Json plan_json(const MissionResult& r, const Vec3d& origin) {
     dj["time_s"] = r3(d.trajectory.duration_s);
     dj["sweeps"] = d.sweeps;
     dj["ok"] = d.trajectory.ok;
-    Json samples = Json::array();
-    double last_t = -std::numeric_limits<double>::infinity();
-    for (const auto& s : d.trajectory.samples) {
-      // Times are written to the millisecond: a sample less than that after the previous one
-      // (a piece boundary) would repeat its time, which readers reject.
-      if (r3(s.t_s) <= last_t) continue;
-      last_t = r3(s.t_s);
-      samples.push_back({{"t", r3(s.t_s)},
-                         {"p", vec(s.p + origin)},
-                         {"v", vec(s.v)},
-                         {"yaw_deg", r3(s.yaw_deg)},
-                         {"gimbal_pitch_deg", r3(s.gimbal_pitch_deg)},
-                         {"gimbal_yaw_deg", r3(s.gimbal_yaw_deg)},
-                         {"sweep", s.sweep}});
-    }
-    dj["samples"] = std::move(samples);
+    dj["samples"] = samples_json(d.trajectory, origin, true);
     Json caps = Json::array();
     for (const auto& c : d.captures) caps.push_back(capture_json(c, origin));
     dj["captures"] = std::move(caps);
@@ -82,6 +88,14 @@ Json plan_json(const MissionResult& r, const Vec3d& origin) {
     }
   }
   j["recon_captures"] = std::move(recon);
+  // The recon flights themselves (every layer), for `evaluate`'s safety audit.
+  Json flights = Json::array();
+  for (const auto& d : r.recon.plan.drones) {
+    const traj::DroneTrajectory t = trajectory_of(d.flight);
+    if (t.samples.empty()) continue;
+    flights.push_back({{"drone", d.id}, {"samples", samples_json(t, origin, false)}});
+  }
+  j["recon_flights"] = std::move(flights);
   return j;
 }
 

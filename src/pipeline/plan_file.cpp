@@ -57,6 +57,52 @@ sim::Capture read_capture(const Reader& rd, const Json& c, const std::string& f,
 
 }  // namespace
 
+namespace {
+
+/// Trajectory samples (`drones[].samples`, `recon_flights[].samples`): mesh-local positions,
+/// velocities differenced where missing, accelerations always.
+traj::DroneTrajectory read_samples(const Reader& rd, const Json& samples, const std::string& field,
+                                   const Vec3d& origin) {
+  traj::DroneTrajectory t;
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const std::string fs = field + "[" + std::to_string(i) + "]";
+    const Json& sj = samples[i];
+    if (!sj.is_object()) rd.fail(fs, "expected an object {\"t\", \"p\", ...}");
+    traj::TrajSample s;
+    if (!sj.contains("t")) rd.fail(fs + ".t", "missing: the time in seconds");
+    s.t_s = rd.number(sj["t"], fs + ".t");
+    if (!sj.contains("p")) rd.fail(fs + ".p", "missing: the position [x, y, z]");
+    s.p = rd.vec3(sj["p"], fs + ".p") - origin;
+    if (sj.contains("v")) s.v = rd.vec3(sj["v"], fs + ".v");
+    s.yaw_deg = rd.number_or(sj, "yaw_deg", 0.0, fs);
+    s.gimbal_pitch_deg = rd.number_or(sj, "gimbal_pitch_deg", -90.0, fs);  // nadir
+    s.gimbal_yaw_deg = rd.number_or(sj, "gimbal_yaw_deg", 0.0, fs);
+    s.sweep = static_cast<int>(rd.number_or(sj, "sweep", -1.0, fs));  // −1: transit / unknown
+    if (!t.samples.empty() && s.t_s <= t.samples.back().t_s) {
+      rd.fail(fs + ".t", "times must increase from sample to sample");
+    }
+    t.samples.push_back(s);
+  }
+  auto& smp = t.samples;
+  // Velocity where the file gave none, acceleration always: finite differences.
+  for (std::size_t i = 0; i < smp.size(); ++i) {
+    const std::size_t a = i == 0 ? 0 : i - 1, b = std::min(i + 1, smp.size() - 1);
+    if (a == b) continue;
+    const double dt = smp[b].t_s - smp[a].t_s;
+    if (!samples[i].contains("v")) smp[i].v = (smp[b].p - smp[a].p) / dt;
+  }
+  for (std::size_t i = 0; i < smp.size(); ++i) {
+    const std::size_t a = i == 0 ? 0 : i - 1, b = std::min(i + 1, smp.size() - 1);
+    if (a == b) continue;
+    smp[i].a = (smp[b].v - smp[a].v) / (smp[b].t_s - smp[a].t_s);
+  }
+  for (std::size_t i = 1; i < smp.size(); ++i) t.length_m += (smp[i].p - smp[i - 1].p).norm();
+  t.duration_s = smp.empty() ? 0.0 : smp.back().t_s - smp.front().t_s;
+  return t;
+}
+
+}  // namespace
+
 PlanFile read_plan_file(const std::filesystem::path& path, const Vec3d& origin) {
   const Reader rd{path.string()};
   std::ifstream in(path, std::ios::binary);
@@ -92,42 +138,7 @@ PlanFile read_plan_file(const std::filesystem::path& path, const Vec3d& origin) 
     DronePlan dp;
     dp.id =
         dj.contains("id") ? static_cast<int>(rd.number(dj["id"], f + ".id")) : static_cast<int>(d);
-    const Json& samples = rd.array(dj, "samples", f + ".");
-    for (std::size_t i = 0; i < samples.size(); ++i) {
-      const std::string fs = f + ".samples[" + std::to_string(i) + "]";
-      const Json& sj = samples[i];
-      if (!sj.is_object()) rd.fail(fs, "expected an object {\"t\", \"p\", ...}");
-      traj::TrajSample s;
-      if (!sj.contains("t")) rd.fail(fs + ".t", "missing: the time in seconds");
-      s.t_s = rd.number(sj["t"], fs + ".t");
-      if (!sj.contains("p")) rd.fail(fs + ".p", "missing: the position [x, y, z]");
-      s.p = rd.vec3(sj["p"], fs + ".p") - origin;
-      if (sj.contains("v")) s.v = rd.vec3(sj["v"], fs + ".v");
-      s.yaw_deg = rd.number_or(sj, "yaw_deg", 0.0, fs);
-      s.gimbal_pitch_deg = rd.number_or(sj, "gimbal_pitch_deg", -90.0, fs);  // nadir
-      s.gimbal_yaw_deg = rd.number_or(sj, "gimbal_yaw_deg", 0.0, fs);
-      s.sweep = static_cast<int>(rd.number_or(sj, "sweep", -1.0, fs));  // −1: transit / unknown
-      if (!dp.trajectory.samples.empty() && s.t_s <= dp.trajectory.samples.back().t_s) {
-        rd.fail(fs + ".t", "times must increase from sample to sample");
-      }
-      dp.trajectory.samples.push_back(s);
-    }
-    auto& smp = dp.trajectory.samples;
-    // Velocity where the file gave none, acceleration always: finite differences.
-    for (std::size_t i = 0; i < smp.size(); ++i) {
-      const std::size_t a = i == 0 ? 0 : i - 1, b = std::min(i + 1, smp.size() - 1);
-      if (a == b) continue;
-      const double dt = smp[b].t_s - smp[a].t_s;
-      if (!samples[i].contains("v")) smp[i].v = (smp[b].p - smp[a].p) / dt;
-    }
-    for (std::size_t i = 0; i < smp.size(); ++i) {
-      const std::size_t a = i == 0 ? 0 : i - 1, b = std::min(i + 1, smp.size() - 1);
-      if (a == b) continue;
-      smp[i].a = (smp[b].v - smp[a].v) / (smp[b].t_s - smp[a].t_s);
-    }
-    for (std::size_t i = 1; i < smp.size(); ++i)
-      dp.trajectory.length_m += (smp[i].p - smp[i - 1].p).norm();
-    dp.trajectory.duration_s = smp.empty() ? 0.0 : smp.back().t_s - smp.front().t_s;
+    dp.trajectory = read_samples(rd, rd.array(dj, "samples", f + "."), f + ".samples", origin);
     const bool listed = dj.contains("captures");
     if (listed) {
       const Json& cj = rd.array(dj, "captures", f + ".");
@@ -138,6 +149,18 @@ PlanFile read_plan_file(const std::filesystem::path& path, const Vec3d& origin) 
     }
     plan.has_captures.push_back(listed);
     plan.drones.push_back(std::move(dp));
+  }
+  if (j.contains("recon_flights")) {
+    const Json& rf = rd.array(j, "recon_flights", "");
+    for (std::size_t d = 0; d < rf.size(); ++d) {
+      const std::string f = "recon_flights[" + std::to_string(d) + "]";
+      if (!rf[d].is_object()) rd.fail(f, "expected an object with \"samples\"");
+      DronePlan dp;
+      dp.id = rf[d].contains("drone") ? static_cast<int>(rd.number(rf[d]["drone"], f + ".drone"))
+                                      : static_cast<int>(d);
+      dp.trajectory = read_samples(rd, rd.array(rf[d], "samples", f + "."), f + ".samples", origin);
+      plan.recon_flights.push_back(std::move(dp));
+    }
   }
   return plan;
 }
@@ -168,7 +191,8 @@ Evaluation evaluate_plan(const scene::TriangleMesh& mesh, PlanFile plan, bool qu
   }
   for (const auto& d : ev.drones) all_photos.push_back({&d.captures, plan.recon_time_s});
   ev.scores = score_photos(mesh, world, p, recon_photos, all_photos, ev.mission_time_s, quiet);
-  add_audits(ev.scores, ev.drones);
+  ev.recon = audit_recon(std::move(plan.recon_flights), world, p);
+  add_audits(ev.scores, ev.drones, ev.recon);
   return ev;
 }
 

@@ -118,6 +118,16 @@ TEST(Mission, BunkerIsSafeAndBeatsTheRecon) {
     EXPECT_NEAR(ev.scores.coverage_recon, r.scores.coverage_recon, 1e-3);
     EXPECT_NEAR(ev.mission_time_s, r.mission_time_s, 0.01);
     EXPECT_EQ(ev.scores.collisions, r.scores.collisions);
+    // The recon flights are in the file and audited again, with the same clearances.
+    ASSERT_EQ(ev.recon.size(), r.recon_audit.size());
+    ASSERT_FALSE(ev.recon.empty());
+    for (std::size_t i = 0; i < ev.recon.size(); ++i) {
+      EXPECT_EQ(ev.recon[i].id, r.recon_audit[i].id);
+      EXPECT_NEAR(ev.recon[i].trajectory.duration_s, r.recon_audit[i].trajectory.duration_s, 0.01);
+      EXPECT_NEAR(ev.recon[i].audit.min_clearance_m, r.recon_audit[i].audit.min_clearance_m, 0.01);
+    }
+    EXPECT_NEAR(ev.scores.min_clearance_m, r.scores.min_clearance_m, 0.01);
+    EXPECT_EQ(ev.scores.safety_violations, r.scores.safety_violations);
   }
 
   // Same inputs and seed: the same plan.
@@ -249,6 +259,13 @@ TEST(Cli, EvaluateRejectsABadPlanNamingTheField) {
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("drones[0].samples[1].p"), std::string::npos) << r.output;
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "out" / "evaluation.json"));
+  test::write_file(dir.path() / "recon.json",
+                   R"({"drones": [], "recon_flights": [{"drone": 0, "samples": [{"t": 0}]}]})");
+  const auto rr =
+      test::run_cli("evaluate " + scene.string() + " " + (dir.path() / "recon.json").string() +
+                    " --out " + (dir.path() / "out").string());
+  EXPECT_EQ(rr.exit_code, 2) << rr.output;
+  EXPECT_NE(rr.output.find("recon_flights[0].samples[0].p"), std::string::npos) << rr.output;
 
   // A hand-written plan: one drone hovering over the bunker, photos at the trigger rate.
   test::write_file(dir.path() / "hover.json",
@@ -263,6 +280,7 @@ TEST(Cli, EvaluateRejectsABadPlanNamingTheField) {
   EXPECT_GT(j["coverage"].get<double>(), 0.05);
   EXPECT_EQ(j["collisions"].get<int>(), 0);
   EXPECT_EQ(j["per_drone"][0]["photos"].get<int>(), 6);
+  EXPECT_TRUE(j["recon_per_drone"].empty());  // the file gave no recon flights
 }
 
 }  // namespace

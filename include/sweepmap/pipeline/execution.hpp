@@ -78,6 +78,9 @@ MissionScores score_photos(const scene::TriangleMesh& mesh, const sim::RayCaster
 /// audit and collisions filled (no photos: the recon's are scored on their own).
 std::vector<DronePlan> audit_recon(const recon::ReconPlan& recon, const sim::RayCaster& world,
                                    const PipelineParams& params);
+/// The same audit of recon flights given as trajectories (a saved plan's `recon_flights`).
+std::vector<DronePlan> audit_recon(std::vector<DronePlan> flights, const sim::RayCaster& world,
+                                   const PipelineParams& params);
 
 /// Adds the audits of the drones' plans and of the recon flights to `scores`: minimum clearance,
 /// violations and collisions.

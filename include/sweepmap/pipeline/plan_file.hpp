@@ -27,6 +27,7 @@ struct PlanFile {
   std::vector<sim::Capture> recon_captures;  ///< mesh-local frame
   std::vector<DronePlan> drones;             ///< trajectory samples (mesh-local); captures if given
   std::vector<bool> has_captures;            ///< per drone: the file listed its photos
+  std::vector<DronePlan> recon_flights;      ///< the recon flights if given (trajectory only)
 };
 
 /// Reads `path`; positions are moved into the mesh-local frame (minus `origin_m`). Throws
@@ -38,6 +39,7 @@ struct Evaluation {
   double mission_time_s = 0.0;  ///< recon + the longest drone
   double longest_drone_s = 0.0;
   std::vector<DronePlan> drones;  ///< as flown
+  std::vector<DronePlan> recon;   ///< the file's recon flights, audited (none if not given)
 };
 
 /// Flies every drone of `plan` in the simulator and scores it (DESIGN §4).
