@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 
 namespace sweepmap::recon {
 
@@ -43,13 +44,16 @@ std::vector<bool> unseen_columns(const map::TsdfMap& map, const Area& area, doub
 
 namespace {
 
-/// Min-max split of n items (in order) into at most k contiguous shares; cost(i, j) is the time of
-/// a share holding items i..j−1. Returns the share boundaries (0 = b0 < … < bm = n).
+/// Min-max split of n items (in order) into at most k contiguous shares; cost(m, i, j) is the
+/// finishing time of share m when it holds items i..j−1. Returns the share boundaries
+/// (0 = b0 < … < bm = n).
 template <typename Cost>
 std::vector<int> split_min_max(int n, int k, const Cost& cost) {
-  std::vector<std::vector<double>> c(n + 1, std::vector<double>(n + 1, 0.0));
-  for (int i = 0; i < n; ++i)
-    for (int j = i + 1; j <= n; ++j) c[i][j] = cost(i, j);
+  std::vector<std::vector<std::vector<double>>> c(
+      k, std::vector<std::vector<double>>(n + 1, std::vector<double>(n + 1, 0.0)));
+  for (int m = 0; m < k; ++m)
+    for (int i = 0; i < n; ++i)
+      for (int j = i + 1; j <= n; ++j) c[m][i][j] = cost(m, i, j);
   const double inf = std::numeric_limits<double>::infinity();
   // best[m][j]: the least makespan of items 0..j−1 in m shares; from[m][j] the last share's start.
   std::vector<std::vector<double>> best(k + 1, std::vector<double>(n + 1, inf));
@@ -58,7 +62,7 @@ std::vector<int> split_min_max(int n, int k, const Cost& cost) {
   for (int m = 1; m <= k; ++m) {
     for (int j = 1; j <= n; ++j) {
       for (int i = m - 1; i < j; ++i) {
-        const double v = std::max(best[m - 1][i], c[i][j]);
+        const double v = std::max(best[m - 1][i], c[m - 1][i][j]);
         if (v < best[m][j] - 1e-9) {
           best[m][j] = v;
           from[m][j] = i;
@@ -82,7 +86,12 @@ std::vector<int> split_min_max(int n, int k, const Cost& cost) {
 
 DescentLayer plan_descent_layer(const map::TsdfMap& map, const Area& area, const ReconPlan& top,
                                 double altitude_m, double depth_range_m, int drones,
-                                const ReconParams& grid, const DescentParams& dp) {
+                                const ReconParams& grid, const DescentParams& dp,
+                                const DescentFleet& fleet) {
+  if ((!fleet.busy_s.empty() && static_cast<int>(fleet.busy_s.size()) != drones) ||
+      (!fleet.position_m.empty() && static_cast<int>(fleet.position_m.size()) != drones)) {
+    throw InputError("recon descent: one busy time and position per drone expected");
+  }
   if (!(dp.clearance_m > 0.0) || !(dp.cell_m > 0.0) || !(dp.min_stretch_m >= 0.0)) {
     throw InputError("recon descent: clearance and cell size must be positive");
   }
@@ -187,20 +196,45 @@ DescentLayer plan_descent_layer(const map::TsdfMap& map, const Area& area, const
     layer.stretches.insert(layer.stretches.end(), in_lane.begin(), in_lane.end());
   }
   if (layer.stretches.empty()) return layer;
+  // Long stretches are cut into pieces so that the split below can share a lane among drones
+  // (a layer may hold only a few long lanes); a piece that continues the previous one is flown
+  // as one leg with it when both fall in the same share.
+  std::vector<char> continues;
+  {
+    double total = 0.0;
+    for (const auto& st : layer.stretches) total += (st.end - st.start).norm();
+    const double piece = std::max(2.0 * dp.min_stretch_m, total / (4.0 * std::max(1, drones)));
+    std::vector<DescentStretch> cut;
+    for (const auto& st : layer.stretches) {
+      const double len = (st.end - st.start).norm();
+      const int k = std::max(1, static_cast<int>(std::floor(len / piece)));
+      for (int i = 0; i < k; ++i) {
+        cut.push_back({st.start + (st.end - st.start) * (static_cast<double>(i) / k),
+                       st.start + (st.end - st.start) * (static_cast<double>(i + 1) / k)});
+        continues.push_back(i > 0);
+      }
+    }
+    layer.stretches = std::move(cut);
+  }
 
-  // A share's waypoints: down from the first grid's altitude to its first stretch, stretch to
-  // stretch (straight when clear at the layer's altitude, else up, across and down), back up.
+  // A share's waypoints: from the drone's position (the depot, or the first grid's altitude) to
+  // above its first stretch, down, stretch to stretch (straight when clear at the layer's
+  // altitude, else up, across and down), back up, and to the depot if asked.
   const Vec3d depot = top.depot;
   auto above = [&](const Vec3d& p) { return Vec3d(p.x(), p.y(), top_z); };
   const int n = static_cast<int>(layer.stretches.size());
   std::vector<char> direct(n, 0);  // direct[i]: stretch i−1's end → stretch i's start is clear
   for (int i = 1; i < n; ++i)
     direct[i] = clear_segment(layer.stretches[i - 1].end, layer.stretches[i].start);
-  auto share = [&](int i0, int i1) {
+  auto share = [&](int i0, int i1, const Vec3d& from) {
     std::vector<sim::Waypoint> wps;
-    wps.push_back({depot, false});
+    wps.push_back({from, false});
     for (int i = i0; i < i1; ++i) {
       const DescentStretch& st = layer.stretches[i];
+      if (i > i0 && continues[i]) {
+        wps.back() = {st.end, true};  // the same lane, on
+        continue;
+      }
       if (i == i0 || !direct[i]) {
         if (i > i0) wps.push_back({above(layer.stretches[i - 1].end), false});
         wps.push_back({above(st.start), false});
@@ -209,13 +243,22 @@ DescentLayer plan_descent_layer(const map::TsdfMap& map, const Area& area, const
       wps.push_back({st.end, true});
     }
     wps.push_back({above(layer.stretches[i1 - 1].end), false});
-    wps.push_back({depot, false});
+    if (fleet.return_to_depot) wps.push_back({depot, false});
     return wps;
   };
-  const std::vector<int> cuts =
-      split_min_max(n, drones, [&](int i, int j) { return stop_and_go_time_s(share(i, j), grid); });
-  for (std::size_t c = 0; c + 1 < cuts.size(); ++c)
-    layer.waypoints[c] = share(cuts[c], cuts[c + 1]);
+  // The drones from the least busy (ties by id); share m (in flying order) is for the m-th.
+  std::vector<int> order(drones);
+  std::iota(order.begin(), order.end(), 0);
+  const auto busy = [&](int d) { return fleet.busy_s.empty() ? 0.0 : fleet.busy_s[d]; };
+  const auto at = [&](int d) { return fleet.position_m.empty() ? depot : fleet.position_m[d]; };
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return busy(a) < busy(b); });
+  const std::vector<int> cuts = split_min_max(n, drones, [&](int m, int i, int j) {
+    return busy(order[m]) + stop_and_go_time_s(share(i, j, at(order[m])), grid);
+  });
+  for (std::size_t c = 0; c + 1 < cuts.size(); ++c) {
+    const int d = order[c];
+    layer.waypoints[d] = share(cuts[c], cuts[c + 1], at(d));
+  }
   return layer;
 }
 

@@ -180,8 +180,19 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
     const double next = std::max(altitude - step, lowest);
     if (next > altitude - 1.0) break;
     altitude = next;
+    // Each drone goes on from where its last share ended (above it, at the first grid's
+    // altitude) and after the time it has flown; all return to the depot after the last layer.
+    DescentFleet fleet;
+    fleet.return_to_depot = false;
+    fleet.busy_s.assign(drones, 0.0);
+    fleet.position_m.assign(drones, run.plan.depot);
+    for (int d = 0; d < drones && d < static_cast<int>(run.plan.drones.size()); ++d) {
+      const sim::Flight& f = run.plan.drones[d].flight;
+      fleet.busy_s[d] = f.duration_s();
+      if (!f.samples.empty()) fleet.position_m[d] = f.samples.back().p;
+    }
     DescentLayer layer = plan_descent_layer(run.map, area, run.plan, next, params.tsdf.max_range_m,
-                                            drones, params.grid, dp);
+                                            drones, params.grid, dp, fleet);
     if (layer.stretches.empty()) break;  // nothing clear here: nothing lower is reachable
     std::vector<sim::Flight> layer_flights(drones);
     std::vector<std::vector<sim::Capture>> layer_captures(drones);
@@ -223,6 +234,25 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
     }
     mark_known_free(flights, false);
     run.descent.push_back(std::move(layer));
+  }
+  // Home: from above the last stretch straight to the depot (the way every share used to end).
+  for (auto& dr : run.plan.drones) {
+    if (dr.flight.samples.empty()) continue;
+    const Vec3d last = dr.flight.samples.back().p;
+    if ((last - run.plan.depot).norm() < 1e-6) continue;
+    const std::vector<sim::Waypoint> home{{last, false}, {run.plan.depot, false}};
+    sim::Flight leg = sim::fly_straight_legs(home, lim);
+    if (params.follower_lag_s > 0.0) leg = sim::follow(leg, params.follower_lag_s);
+    const double t0 = dr.flight.duration_s();
+    for (std::size_t i = 1; i < leg.samples.size(); ++i) {
+      sim::FlightSample smp = leg.samples[i];
+      smp.t_s += t0;
+      dr.flight.samples.push_back(smp);
+    }
+    dr.waypoints.push_back({run.plan.depot, false});
+    dr.length_m = dr.flight.length_m();
+    dr.time_s = dr.flight.duration_s();
+    run.plan.recon_time_s = std::max(run.plan.recon_time_s, dr.time_s);
   }
   return run;
 }

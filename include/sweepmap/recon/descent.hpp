@@ -36,16 +36,28 @@ struct DescentLayer {
   double altitude_m = 0.0;
   double lane_spacing_m = 0.0, trigger_spacing_m = 0.0;
   std::vector<DescentStretch> stretches;  ///< in flying order (boustrophedon)
-  /// Per drone: depot → its contiguous share of the stretches → depot (empty: no share).
+  /// Per drone: its position → its contiguous share of the stretches → the depot, or above the
+  /// share's last stretch (empty: no share).
   std::vector<std::vector<sim::Waypoint>> waypoints;
+};
+
+/// Where the drones are when a layer starts.
+struct DescentFleet {
+  std::vector<double> busy_s;     ///< per drone: time flown before this layer (empty: all 0)
+  std::vector<Vec3d> position_m;  ///< per drone: where it is (empty: all at the depot)
+  bool return_to_depot = true;    ///< shares end at the depot, else above their last stretch
 };
 
 /// Plans the descent layer at `altitude_m` (absolute z) on the prior `map` for `drones` drones.
 /// `top` is the first grid (its altitude, depot and lane direction); `depth_range_m` the range
-/// of the prior's depth. A layer with no stretch has no waypoints.
+/// of the prior's depth. A layer with no stretch has no waypoints. The stretches are split so
+/// that the recon as a whole ends soonest given `fleet`: a share starts where its drone is and
+/// after the time it has already flown. A position other than the depot must be at the first
+/// grid's altitude (the end of an earlier layer's share).
 DescentLayer plan_descent_layer(const map::TsdfMap& map, const Area& area, const ReconPlan& top,
                                 double altitude_m, double depth_range_m, int drones,
-                                const ReconParams& grid, const DescentParams& params);
+                                const ReconParams& grid, const DescentParams& params,
+                                const DescentFleet& fleet = {});
 
 /// Columns (cell_m × cell_m, over the area) still to be seen: no observed surface voxel in them,
 /// and not seen free down to the ground either (the void beside a scene). Row-major over
