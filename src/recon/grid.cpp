@@ -106,13 +106,18 @@ ReconPlan plan_recon(const Area& area, int drones, const ReconParams& p) {
   const double h = plan.altitude_m - area.ground_z_m;
   plan.footprint_across_m = 2.0 * h * std::tan(0.5 * deg2rad(p.camera.hfov_deg));
   plan.footprint_along_m = 2.0 * h * std::tan(0.5 * deg2rad(p.camera.vfov_deg));
-  plan.trigger_spacing_m = plan.footprint_along_m * (1.0 - p.front_overlap);
+  // Photos and lanes are spaced for the ground, unless it lies deeper than R below: then no
+  // ground is seen at resolution from this altitude (the descent layers go down for it), and what
+  // this grid is for is the high terrain within R of it, whose footprints are those at depth R.
+  const double spaced_h = p.lanes_for_resolution ? std::min(h, plan.range_m) : h;
+  plan.trigger_spacing_m =
+      2.0 * spaced_h * std::tan(0.5 * deg2rad(p.camera.vfov_deg)) * (1.0 - p.front_overlap);
 
   // Lanes along the longer side; u = along the lanes, w = across.
   const Vec2d ext = area.max_xy - area.min_xy;
   plan.lanes_along_x = ext.x() >= ext.y();
   const int u = plan.lanes_along_x ? 0 : 1, w = 1 - u;
-  plan.resolved_across_m = plan.footprint_across_m;
+  plan.resolved_across_m = 2.0 * spaced_h * std::tan(0.5 * deg2rad(p.camera.hfov_deg));
   if (plan.range_m > h) {
     const double half =
         std::min({0.5 * plan.footprint_across_m, std::sqrt(plan.range_m * plan.range_m - h * h),

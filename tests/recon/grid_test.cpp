@@ -33,8 +33,12 @@ TEST(ReconGrid, AltitudeSpacingAndOrientation) {
   EXPECT_TRUE(plan.lanes_along_x);  // 120 m along x > 90 m along y
   const double h = plan.altitude_m;
   EXPECT_NEAR(plan.footprint_across_m, 2 * h * std::tan(deg2rad(40.0)), 1e-9);
-  EXPECT_NEAR(plan.trigger_spacing_m, 2 * h * std::tan(deg2rad(27.5)) * 0.3, 1e-9);
-  EXPECT_LE(plan.lane_spacing_m, plan.footprint_across_m * 0.4 + 1e-9);
+  // 29 m is above R (22.4 m): photos and lanes are spaced for the footprint at depth R, where
+  // the highest surfaces in resolution are (the ground lies beyond it).
+  const double spaced = std::min(h, plan.range_m);
+  EXPECT_NEAR(plan.trigger_spacing_m, 2 * spaced * std::tan(deg2rad(27.5)) * 0.3, 1e-9);
+  EXPECT_NEAR(plan.resolved_across_m, 2 * spaced * std::tan(deg2rad(40.0)), 1e-9);
+  EXPECT_LE(plan.lane_spacing_m, plan.resolved_across_m * 0.4 + 1e-9);
   for (const Lane& l : plan.lanes) {
     EXPECT_NEAR(l.start.y(), l.end.y(), 1e-9);  // along x
     EXPECT_NEAR(std::abs(l.end.x() - l.start.x()), 120.0, 1e-9);
@@ -43,6 +47,26 @@ TEST(ReconGrid, AltitudeSpacingAndOrientation) {
   Area tall = area;
   tall.max_xy = Vec2d(-20, 45);
   EXPECT_FALSE(plan_recon(tall, 1, p).lanes_along_x);
+}
+
+TEST(ReconGrid, HighTerrainGetsLanesSpacedForItsOwnDepth) {
+  // Hills reaching 100 m over ground at 0: the grid flies at 105 m, where the ground's footprint
+  // (176 m across) says nothing about the hill tops a few metres below. The lanes are spaced for
+  // depth R, so any surface within R of the grid lies in some photo.
+  const Area area = area_of(Vec2d(-150, -120), Vec2d(150, 120), 100.0);
+  const ReconParams p;
+  const ReconPlan plan = plan_recon(area, 4, p);
+  EXPECT_NEAR(plan.altitude_m, 105.0, 1e-9);
+  const double at_r = 2.0 * plan.range_m * std::tan(deg2rad(40.0));
+  EXPECT_NEAR(plan.resolved_across_m, at_r, 1e-9);
+  EXPECT_LE(plan.lane_spacing_m, at_r * (1.0 - p.side_overlap) + 1e-9);
+  EXPECT_GE(plan.lanes.size(), static_cast<std::size_t>(std::ceil((240.0 - at_r) / (0.4 * at_r))));
+  EXPECT_LE(plan.trigger_spacing_m,
+            2.0 * plan.range_m * std::tan(deg2rad(0.5 * p.camera.vfov_deg)) * 0.3 + 1e-9);
+  // Without the resolution rule the ground's footprint spaces them, as before.
+  ReconParams ground = p;
+  ground.lanes_for_resolution = false;
+  EXPECT_LT(plan_recon(area, 4, ground).lanes.size(), plan.lanes.size() / 3);
 }
 
 TEST(ReconGrid, LanesSeeTheWholeGroundAtResolutionWhenLowEnough) {
