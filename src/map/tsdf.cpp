@@ -19,6 +19,7 @@
 #include <array>
 #include <bit>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <map>
@@ -67,6 +68,19 @@ inline F4 operator-(F4 a, F4 b) {
 }
 inline F4 operator*(F4 a, F4 b) {
   return {_mm_mul_ps(a.x, b.x)};
+}
+inline F4 operator/(F4 a, F4 b) {
+  return {_mm_div_ps(a.x, b.x)};
+}
+inline F4 sqrt(F4 a) {
+  return {_mm_sqrt_ps(a.x)};
+}
+inline F4 abs(F4 a) {
+  return {_mm_andnot_ps(_mm_set1_ps(-0.f), a.x)};
+}
+/// The lanes truncated towards zero, as floats (lanes within the int32 range).
+inline F4 trunc_float(F4 a) {
+  return {_mm_cvtepi32_ps(_mm_cvttps_epi32(a.x))};
 }
 inline F4 min(F4 a, F4 b) {
   return {_mm_min_ps(a.x, b.x)};
@@ -145,6 +159,20 @@ inline F4 operator-(F4 a, F4 b) {
 inline F4 operator*(F4 a, F4 b) {
   return {a.x * b.x};
 }
+inline F4 operator/(F4 a, F4 b) {
+  return {a.x / b.x};
+}
+inline F4 sqrt(F4 a) {
+  return {V4f{std::sqrt(a.x[0]), std::sqrt(a.x[1]), std::sqrt(a.x[2]), std::sqrt(a.x[3])}};
+}
+inline F4 abs(F4 a) {
+  return {std::bit_cast<V4f>(std::bit_cast<V4i>(a.x) &
+                             V4i{0x7FFFFFFF, 0x7FFFFFFF, 0x7FFFFFFF, 0x7FFFFFFF})};
+}
+/// The lanes truncated towards zero, as floats (lanes within the int32 range).
+inline F4 trunc_float(F4 a) {
+  return {__builtin_convertvector(__builtin_convertvector(a.x, V4i), V4f)};
+}
 inline M4 operator<(F4 a, F4 b) {
   return {a.x < b.x};
 }
@@ -190,6 +218,12 @@ inline void truncate(std::int32_t* out, F4 a) {
   std::memcpy(out, &t, sizeof t);
 }
 #endif
+
+/// Set lanes of a 4-lane mask (std::popcount is a library call on the x86-64 baseline).
+inline int count(unsigned m4) {
+  constexpr std::uint8_t kCount[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+  return kCount[m4 & 0xFu];
+}
 
 }  // namespace simd
 
@@ -374,6 +408,7 @@ struct FrameSetup {
 /// tiles its projection covers: this is the frustum's block selection.
 class ReachTiles {
  public:
+  static constexpr int kTileShift = 3;
   static constexpr int kTile = 8;
 
   /// Per pixel: hits within the max range give [0 (carving) or z − τ, z + τ]; pixels with no hit
@@ -392,7 +427,6 @@ class ReachTiles {
     const float* depth = s.depth;
     using simd::F4, simd::M4;
     const F4 inf4 = simd::splat(inf), neg_inf4 = simd::splat(-inf), zero4 = simd::splat(0.f);
-    const F4 tau4 = simd::splat(tau);
     const F4 hit_limit4 = simd::splat(hit_limit), miss_limit4 = simd::splat(miss_limit);
     int tw = (w + kTile - 1) / kTile, th = (h + kTile - 1) / kTile;
     Level base{tw, th, std::vector<Tile>(static_cast<std::size_t>(tw) * th)};
@@ -401,8 +435,10 @@ class ReachTiles {
         const int v0 = ty * kTile, v1 = std::min(h, v0 + kTile);
         for (int tx = 0; tx < tw; ++tx) {
           const int u0 = tx * kTile, u1 = std::min(w, u0 + kTile);
-          // Four pixels at a time (SIMD), the rest of a row one by one.
-          F4 lo4 = inf4, hi4 = neg_inf4, free4 = inf4;
+          // Four pixels at a time (SIMD), the rest of a row one by one. The SIMD lanes keep the
+          // least and greatest depth of a hit: z ± τ and max(z − τ, 0) are monotonic in z, so
+          // their bounds follow from those once per tile.
+          F4 zmin4 = inf4, zmax4 = neg_inf4;
           M4 sure4 = simd::mask(true);
           float lo = inf, hi = -inf, free = inf;
           bool any_miss = false;
@@ -419,10 +455,8 @@ class ReachTiles {
               const M4 positive = z > zero4;
               const M4 hit = positive & (range2 <= hit_limit4);
               sure4 = sure4 & positive & (range2 <= miss_limit4);
-              const F4 near = carve ? zero4 : simd::max(z - tau4, zero4);
-              lo4 = simd::min(lo4, simd::select(hit, near, inf4));
-              hi4 = simd::max(hi4, simd::select(hit, z + tau4, neg_inf4));
-              free4 = simd::min(free4, simd::select(hit, z - tau4, inf4));
+              zmin4 = simd::min(zmin4, simd::select(hit, z, inf4));
+              zmax4 = simd::max(zmax4, simd::select(hit, z, neg_inf4));
             }
             for (; i < n; ++i) {
               const float z = row[i], rx = rx_row[i];
@@ -435,14 +469,17 @@ class ReachTiles {
               free = std::min(free, hit ? z - tau : inf);
             }
           }
-          float lo_l[4], hi_l[4], free_l[4];
-          simd::store(lo_l, lo4);
-          simd::store(hi_l, hi4);
-          simd::store(free_l, free4);
-          for (int k = 0; k < 4; ++k) {
-            lo = std::min(lo, lo_l[k]);
-            hi = std::max(hi, hi_l[k]);
-            free = std::min(free, free_l[k]);
+          alignas(16) float zmin_l[4], zmax_l[4];
+          simd::store(zmin_l, zmin4);
+          simd::store(zmax_l, zmax4);
+          const float zmin =
+              std::min(std::min(zmin_l[0], zmin_l[1]), std::min(zmin_l[2], zmin_l[3]));
+          const float zmax =
+              std::max(std::max(zmax_l[0], zmax_l[1]), std::max(zmax_l[2], zmax_l[3]));
+          if (zmin < inf) {  // a hit among the SIMD lanes
+            lo = std::min(lo, carve ? 0.f : std::max(0.f, zmin - tau));
+            hi = std::max(hi, zmax + tau);
+            free = std::min(free, zmin - tau);
           }
           any_miss |= simd::bits(sure4) != 0xFu;
           if (any_miss && s.carve && !s.floor_on) {
@@ -498,17 +535,20 @@ class ReachTiles {
   /// had no hit within the max range.
   void query(int u0, int u1, int v0, int v1, float& near, float& far, float& free,
              bool& miss) const {
-    int l = 0, s = kTile;
+    // Tiles of level l are kTile·2^l pixels wide: shifts, as the pixels are never negative.
+    static_assert(kTile == 1 << kTileShift);
+    int l = 0, sh = kTileShift;
     while (l + 1 < static_cast<int>(levels_.size()) &&
-           (u1 / s - u0 / s > 3 || v1 / s - v0 / s > 3)) {
+           ((u1 >> sh) - (u0 >> sh) > 3 || (v1 >> sh) - (v0 >> sh) > 3)) {
       ++l;
-      s *= 2;
+      ++sh;
     }
     const Level& lv = levels_[static_cast<std::size_t>(l)];
     simd::F4 acc = Tile{}.load();
-    for (int ty = v0 / s; ty <= v1 / s; ++ty) {
+    const int tx0 = u0 >> sh, tx1 = u1 >> sh;
+    for (int ty = v0 >> sh; ty <= (v1 >> sh); ++ty) {
       const Tile* row = lv.tiles.data() + static_cast<std::size_t>(ty) * lv.tw;
-      for (int tx = u0 / s; tx <= u1 / s; ++tx) acc = simd::min(acc, row[tx].load());
+      for (int tx = tx0; tx <= tx1; ++tx) acc = simd::min(acc, row[tx].load());
     }
     Tile t;
     t.store(acc);
@@ -581,49 +621,61 @@ class BlockSelector {
  private:
   /// A box's corners seen from the camera: z range, image rectangle, farthest distance.
   struct Footprint {
-    float z_lo = std::numeric_limits<float>::infinity(), z_hi = -z_lo;
-    float u_lo = z_lo, u_hi = z_hi, v_lo = z_lo, v_hi = z_hi;
-    float dist2_max = 0.f;
-    bool straddles = false;  ///< a corner at or behind the camera plane: rectangle unbounded
+    float z_lo, z_hi, u_lo, u_hi, v_lo, v_hi, dist2_max;
+    bool straddles;  ///< a corner at or behind the camera plane: rectangle unbounded
 
-    void add(const Vec3f& c, float u, float v) {
-      dist2_max = std::max(dist2_max, c.squaredNorm());
-      z_lo = std::min(z_lo, c.z());
-      z_hi = std::max(z_hi, c.z());
-      if (c.z() <= 1e-3f) {
-        straddles = true;
-        return;
-      }
-      u_lo = std::min(u_lo, u);
-      u_hi = std::max(u_hi, u);
-      v_lo = std::min(v_lo, v);
-      v_hi = std::max(v_hi, v);
+    /// From the lane-wise minimum and maximum of the corners' (z, u, v, distance²) (see
+    /// corners(): the (u, v) of corners at or behind the camera plane are unused).
+    static Footprint of(simd::F4 lo, simd::F4 hi) {
+      alignas(16) float l[4], h[4];
+      simd::store(l, lo);
+      simd::store(h, hi);
+      return {l[0], h[0], l[1], h[1], l[2], h[2], std::max(0.f, h[3]), l[0] <= 1e-3f};
     }
   };
 
-  /// Camera coordinates of a point and its projection (meaningless when c.z ≤ 0).
-  void project(const Vec3f& c, float& u, float& v) const {
-    const float inv_z = 1.f / c.z();
-    u = s_.fx * c.x() * inv_z + s_.cx;
-    v = s_.fy * c.y() * inv_z + s_.cy;
+  /// Four points in camera coordinates (SIMD lanes) as (z, u, v, distance²) each, their
+  /// projection (u, v) being 0 at or behind the camera plane.
+  void corners(simd::F4 x, simd::F4 y, simd::F4 z, simd::F4* out) const {
+    using simd::F4;
+    const simd::M4 front = z > simd::splat(1e-3f);
+    const F4 inv_z = simd::splat(1.f) / z, zero = simd::splat(0.f);
+    alignas(16) float zs[4], us[4], vs[4], d2s[4];
+    simd::store(zs, z);
+    simd::store(us, simd::select(front, simd::splat(s_.fx) * x * inv_z + simd::splat(s_.cx), zero));
+    simd::store(vs, simd::select(front, simd::splat(s_.fy) * y * inv_z + simd::splat(s_.cy), zero));
+    simd::store(d2s, x * x + (y * y + z * z));  // as Eigen's squaredNorm()
+    for (int k = 0; k < 4; ++k) out[k] = simd::set4(zs[k], us[k], vs[k], d2s[k]);
   }
 
   /// True when the box of voxel centres [a, e] (world, m) may hold a voxel the frame updates.
   /// `free_space` (optional) tells whether every voxel of it gets the free-space update.
   bool needed(const Vec3d& a_world, const Vec3d& e_world, bool* free_space = nullptr) const {
+    using simd::F4, simd::M4;
     const Vec3f c0 = s_.rot_t * (a_world - s_.cam).cast<float>();
     const Eigen::Matrix3f edges = s_.rot_t * (e_world - a_world).cast<float>().asDiagonal();
-    Footprint f;
-    for (int k = 0; k < 8; ++k) {
-      Vec3f c = c0;
-      if (k & 1) c += edges.col(0);
-      if (k & 2) c += edges.col(1);
-      if (k & 4) c += edges.col(2);
-      float u = 0.f, v = 0.f;
-      if (c.z() > 1e-3f) project(c, u, v);
-      f.add(c, u, v);
+    // The eight corners c0 (+ edge 0 when k & 1) (+ edge 1 when k & 2) (+ edge 2 when k & 4),
+    // summed in that order, four at a time (SIMD): the halves k < 4 and k ≥ 4 differ by edge 2.
+    const M4 m0 = simd::set4(0.f, 1.f, 0.f, 1.f) > simd::splat(0.f);
+    const M4 m1 = simd::set4(0.f, 0.f, 1.f, 1.f) > simd::splat(0.f);
+    std::array<F4, 8> pts;
+    for (int half = 0; half < 2; ++half) {
+      F4 xyz[3];
+      for (int i = 0; i < 3; ++i) {
+        F4 c = simd::splat(c0[i]);
+        c = simd::select(m0, c + simd::splat(edges(i, 0)), c);
+        c = simd::select(m1, c + simd::splat(edges(i, 1)), c);
+        if (half) c = c + simd::splat(edges(i, 2));
+        xyz[i] = c;
+      }
+      corners(xyz[0], xyz[1], xyz[2], pts.data() + 4 * half);
     }
-    return needed(f, free_space);
+    F4 lo = pts[0], hi = pts[0];
+    for (int k = 1; k < 8; ++k) {
+      lo = simd::min(lo, pts[k]);
+      hi = simd::max(hi, pts[k]);
+    }
+    return needed(Footprint::of(lo, hi), free_space);
   }
 
   bool needed(const Footprint& f, bool* free_space) const {
@@ -654,26 +706,42 @@ class BlockSelector {
   /// The octants of block b that may hold updated voxels, and those wholly in free space. The
   /// octants' corners are the 3×3×3 lattice of the block's corners and midpoints.
   void octants(const Vec3i& b, std::uint8_t& needed_mask, std::uint8_t& free_mask) const {
+    using simd::F4;
     const Vec3f c0 = s_.rot_t * (b.cast<double>() * block_ - s_.cam).cast<float>();
     const float half = static_cast<float>(0.5 * block_);
     const Vec3f ex = s_.rot_t.col(0) * half, ey = s_.rot_t.col(1) * half,
                 ez = s_.rot_t.col(2) * half;
-    std::array<Vec3f, 27> c;
-    std::array<float, 27> us, vs;
-    for (int k = 0; k < 27; ++k) {
-      c[k] = c0 + static_cast<float>(k % 3) * ex + static_cast<float>(k / 3 % 3) * ey +
-             static_cast<float>(k / 9) * ez;
-      us[k] = vs[k] = 0.f;
-      if (c[k].z() > 1e-3f) project(c[k], us[k], vs[k]);
+    // The 27 lattice points k = (k % 3, k / 3 % 3, k / 9), four at a time (SIMD; one lane of
+    // padding): camera coordinates, projection (0 at or behind the camera plane), distance².
+    static constexpr std::array<float, 28> kA = {0, 1, 2, 0, 1, 2, 0, 1, 2, 0, 1, 2, 0, 1,
+                                                 2, 0, 1, 2, 0, 1, 2, 0, 1, 2, 0, 1, 2, 0};
+    static constexpr std::array<float, 28> kB = {0, 0, 0, 1, 1, 1, 2, 2, 2, 0, 0, 0, 1, 1,
+                                                 1, 2, 2, 2, 0, 0, 0, 1, 1, 1, 2, 2, 2, 0};
+    static constexpr std::array<float, 28> kC = {0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1,
+                                                 1, 1, 1, 1, 2, 2, 2, 2, 2, 2, 2, 2, 2, 0};
+    std::array<F4, 28> pts;  // (z, u, v, distance²) per lattice point
+    for (int k = 0; k < 28; k += 4) {
+      const F4 a = simd::load(kA.data() + k), bb = simd::load(kB.data() + k),
+               c = simd::load(kC.data() + k);
+      // c0 + a·ex + b·ey + c·ez, summed in that order as Eigen does.
+      const F4 x = simd::splat(c0.x()) + a * simd::splat(ex.x()) + bb * simd::splat(ey.x()) +
+                   c * simd::splat(ez.x());
+      const F4 y = simd::splat(c0.y()) + a * simd::splat(ex.y()) + bb * simd::splat(ey.y()) +
+                   c * simd::splat(ez.y());
+      const F4 z = simd::splat(c0.z()) + a * simd::splat(ex.z()) + bb * simd::splat(ey.z()) +
+                   c * simd::splat(ez.z());
+      corners(x, y, z, pts.data() + k);
     }
     needed_mask = free_mask = 0;
     for (int o = 0; o < 8; ++o) {
-      Footprint f;
       const int base = (o & 1) + 3 * ((o >> 1) & 1) + 9 * ((o >> 2) & 1);
-      for (int k = 0; k < 8; ++k) {
-        const int i = base + (k & 1) + 3 * ((k >> 1) & 1) + 9 * ((k >> 2) & 1);
-        f.add(c[i], us[i], vs[i]);
+      F4 lo = pts[base], hi = pts[base];
+      for (int k = 1; k < 8; ++k) {
+        const F4 p = pts[base + (k & 1) + 3 * ((k >> 1) & 1) + 9 * ((k >> 2) & 1)];
+        lo = simd::min(lo, p);
+        hi = simd::max(hi, p);
       }
+      const Footprint f = Footprint::of(lo, hi);
       bool free = false;
       if (needed(f, &free)) needed_mask |= 1u << o;
       if (free) free_mask |= 1u << o;
@@ -724,97 +792,147 @@ class BlockSelector {
   double voxel_, block_;
 };
 
-/// |cos| of the incidence at pixel (u, v) (inside the image): the normal estimated from the
-/// depth image as DepthNormals does (tangents from the x and y neighbours on the same surface),
-/// against the pixel's ray; −1 when it cannot be estimated. Branch-light: the band's hot path.
-inline float incidence_cosine(const FrameSetup& s, int u, int v) {
-  const float* d = s.depth + static_cast<std::size_t>(v) * s.w + u;
-  const float z = d[0];
-  if (!(z > 0.f) || !std::isfinite(z)) return -1.f;
+/// The weights of the band update of the voxels `mask` selects among four consecutive ones
+/// (SIMD, no branches per voxel), each projecting to pixel (uf, vf) inside the image ((iu, iv)
+/// its pixel) with measured depth zm (a hit within the max range) at signed distance
+/// sdf ∈ [−τ, τ]. Voxels in front of the surface (sdf < τ) next to a depth discontinuity (a
+/// depth step above max(τ, 5 % of the depth) between the 2×2 pixels around the projection, a
+/// continuous surface at 80° incidence steps ~1.3 % per pixel) are skipped: their nearest pixel
+/// may have seen another surface (a silhouette). The weight: `wts` (inverse square or 1), the
+/// drop-off behind the surface, and for the voxels in front the incidence cosine against the
+/// normal estimated from the depth image as DepthNormals does (tangents from the x and y
+/// neighbours on the same surface), as grazing views stretch projective distances by 1/cos.
+/// Returns the lanes to update, with their weights and cosines (−1: none).
+[[gnu::always_inline]] inline unsigned band_lanes(const FrameSetup& s, unsigned mask,
+                                                  const std::int32_t* iu, const std::int32_t* iv,
+                                                  simd::F4 uf, simd::F4 vf, simd::F4 zm,
+                                                  simd::F4 sdf, simd::F4& wt, simd::F4& cosine) {
+  using simd::F4, simd::M4;
   constexpr float inf = std::numeric_limits<float>::infinity();
-  // Neighbours outside the image read as +inf: never on the same surface (also no hit, ≤ 0).
-  const float zr = u + 1 < s.w ? d[1] : inf, zl = u > 0 ? d[-1] : inf;
-  const float zd = v + 1 < s.h ? d[s.w] : inf, zu = v > 0 ? d[-s.w] : inf;
-  const float limit = 0.1f * z;
-  const bool right = std::abs(zr - z) <= limit, left = std::abs(zl - z) <= limit;
-  const bool down = std::abs(zd - z) <= limit, up = std::abs(zu - z) <= limit;
-  if (!(right || left) || !(down || up)) return -1.f;
-  const float inv_fx = 1.f / s.fx, inv_fy = 1.f / s.fy;
-  const float rx = (u + 0.5f - s.cx) * inv_fx, ry = (v + 0.5f - s.cy) * inv_fy;
-  // Tangent along x: from the left (or centre) point to the right (or centre) one.
-  const float za = right ? zr : z, zb = left ? zl : z;
-  const float rxa = right ? rx + inv_fx : rx, rxb = left ? rx - inv_fx : rx;
-  const Vec3f tx(rxa * za - rxb * zb, ry * (za - zb), za - zb);
-  const float zc = down ? zd : z, ze = up ? zu : z;
-  const float ryc = down ? ry + inv_fy : ry, rye = up ? ry - inv_fy : ry;
-  const Vec3f ty(rx * (zc - ze), ryc * zc - rye * ze, zc - ze);
-  const Vec3f n = tx.cross(ty);
-  const Vec3f ray(rx, ry, 1.f);
-  const float denom2 = n.squaredNorm() * ray.squaredNorm();
-  if (!(denom2 > 0.f)) return -1.f;
-  return std::abs(n.dot(ray)) / std::sqrt(denom2);
-}
-
-/// A depth step above max(τ, 5 % of the depth) between the 2×2 pixels around a projection
-/// marks a discontinuity (a continuous surface at 80° incidence steps ~1.3 % per pixel).
-inline bool near_discontinuity(const FrameSetup& s, float uf, float vf, float zm) {
-  const int u0 = std::clamp(static_cast<int>(std::floor(uf - 0.5f)), 0, s.w - 2);
-  const int v0 = std::clamp(static_cast<int>(std::floor(vf - 0.5f)), 0, s.h - 2);
-  const float limit = std::max(s.tau, 0.05f * zm);
-  const float* row = s.depth + static_cast<std::size_t>(v0) * s.w + u0;
+  const int w = s.w, h = s.h;
+  // The 2×2 pixels around each projection, and the four neighbours of its pixel (+inf outside
+  // the image: never on the same surface). Every lane reads (the others' pixels are clamped
+  // into the image too), into registers: lanes assembled from memory written lane by lane
+  // would wait for the stores.
+  const F4 half = simd::splat(0.5f);
+  std::int32_t qu[4], qv[4];
+  simd::truncate(qu, uf - half);
+  simd::truncate(qv, vf - half);
+  struct Pixels {
+    float q00, q01, q10, q11, zr, zl, zd, zu;
+  };
+  auto read = [&](int k) {
+    // floor(uf − 0.5) and its truncation agree once clamped to ≥ 0 (uf ≥ 0).
+    const int u0 = std::clamp(static_cast<int>(qu[k]), 0, w - 2);
+    const int v0 = std::clamp(static_cast<int>(qv[k]), 0, h - 2);
+    const float* row = s.depth + static_cast<std::size_t>(v0) * w + u0;
+    const int u = iu[k], v = iv[k];
+    const float* d = s.depth + static_cast<std::size_t>(v) * w + u;
+    return Pixels{row[0],
+                  row[1],
+                  row[w],
+                  row[w + 1],
+                  u + 1 < w ? d[1] : inf,
+                  u > 0 ? d[-1] : inf,
+                  v + 1 < h ? d[w] : inf,
+                  v > 0 ? d[-w] : inf};
+  };
+  const Pixels p0 = read(0), p1 = read(1), p2 = read(2), p3 = read(3);
+  auto lanes = [&](float Pixels::*field) {
+    return simd::set4(p0.*field, p1.*field, p2.*field, p3.*field);
+  };
+  const F4 tau = simd::splat(s.tau), zero = simd::splat(0.f);
+  const M4 measured = sdf < tau;
   // !(|Δ| ≤ limit) also catches +inf (no hit).
-  return !(std::abs(row[0] - zm) <= limit) || !(std::abs(row[1] - zm) <= limit) ||
-         !(std::abs(row[s.w] - zm) <= limit) || !(std::abs(row[s.w + 1] - zm) <= limit);
+  const F4 limit_q = simd::max(simd::splat(0.05f) * zm, tau);
+  const M4 continuous = (simd::abs(lanes(&Pixels::q00) - zm) <= limit_q) &
+                        (simd::abs(lanes(&Pixels::q01) - zm) <= limit_q) &
+                        (simd::abs(lanes(&Pixels::q10) - zm) <= limit_q) &
+                        (simd::abs(lanes(&Pixels::q11) - zm) <= limit_q);
+  if (s.dropoff && s.tau > s.v) {
+    wt = simd::select(sdf < simd::splat(-s.v), wt * ((tau + sdf) / (tau - simd::splat(s.v))), wt);
+  }
+  cosine = simd::splat(-1.f);
+  if (s.need_cosine) {
+    const F4 z = zm, limit = simd::splat(0.1f) * z;
+    const F4 zr4 = lanes(&Pixels::zr), zl4 = lanes(&Pixels::zl);
+    const F4 zd4 = lanes(&Pixels::zd), zu4 = lanes(&Pixels::zu);
+    const M4 right = simd::abs(zr4 - z) <= limit, left = simd::abs(zl4 - z) <= limit;
+    const M4 down = simd::abs(zd4 - z) <= limit, up = simd::abs(zu4 - z) <= limit;
+    const F4 inv_fx = simd::splat(1.f / s.fx), inv_fy = simd::splat(1.f / s.fy);
+    const F4 rx = (simd::trunc_float(uf) + half - simd::splat(s.cx)) * inv_fx;
+    const F4 ry = (simd::trunc_float(vf) + half - simd::splat(s.cy)) * inv_fy;
+    // Tangent along x: from the left (or centre) point to the right (or centre) one.
+    const F4 za = simd::select(right, zr4, z), zb = simd::select(left, zl4, z);
+    const F4 rxa = simd::select(right, rx + inv_fx, rx), rxb = simd::select(left, rx - inv_fx, rx);
+    const F4 tx0 = rxa * za - rxb * zb, tx1 = ry * (za - zb), tx2 = za - zb;
+    const F4 zc = simd::select(down, zd4, z), ze = simd::select(up, zu4, z);
+    const F4 ryc = simd::select(down, ry + inv_fy, ry), rye = simd::select(up, ry - inv_fy, ry);
+    const F4 ty0 = rx * (zc - ze), ty1 = ryc * zc - rye * ze, ty2 = zc - ze;
+    // n = tx × ty; cos = |n·ray| / √(|n|² |ray|²), ray = (rx, ry, 1), summed as Eigen does.
+    const F4 n0 = tx1 * ty2 - tx2 * ty1, n1 = tx2 * ty0 - tx0 * ty2, n2 = tx0 * ty1 - tx1 * ty0;
+    const F4 one = simd::splat(1.f);
+    const F4 denom2 = (n0 * n0 + (n1 * n1 + n2 * n2)) * (rx * rx + (ry * ry + one * one));
+    const F4 c = simd::abs(n0 * rx + (n1 * ry + n2 * one)) / simd::sqrt(denom2);
+    const M4 known = (right | left) & (down | up) & (denom2 > zero) & measured;
+    cosine = simd::select(known, c, cosine);
+    if (s.incidence_weighting) {
+      wt = simd::select(measured, wt * simd::max(cosine, simd::splat(0.05f)), wt);
+    }
+  }
+  const M4 update = simd::and_not(wt > zero, simd::and_not(measured, continuous));
+  return simd::bits(update) & mask;
 }
 
-/// The band update of one voxel that projects to pixel (uf, vf) with measured depth zm (a hit
-/// within the max range) at signed distance sdf ∈ [−τ, τ]: discontinuity test, weights,
-/// incidence and best view. Returns whether the voxel was updated.
-inline bool update_band_voxel(const FrameSetup& s, TsdfVoxel& vox, float czk, float uf, float vf,
-                              float zm, float sdf, float hit_range, const Vec3f& dir) {
-  const float tau = s.tau, v = s.v;
-  // Skip voxels that project next to a depth discontinuity (a silhouette): their nearest pixel
-  // may have seen another surface.
-  if (sdf < tau && near_discontinuity(s, uf, vf, zm)) return false;
-  const bool measured = sdf < tau;
-  float wt = 1.f;
-  if (s.inverse_square) {
-    const float zc = std::max(czk, 0.1f);
-    wt = 1.f / (zc * zc);
-  }
-  if (s.dropoff && sdf < -v && tau > v) wt *= (tau + sdf) / (tau - v);
-  // Grazing views stretch projective distances by 1/cos: trust them less.
-  float cosine = -1.f;
-  if (measured && s.need_cosine) {
-    cosine = incidence_cosine(s, static_cast<int>(uf), static_cast<int>(vf));
-    if (s.incidence_weighting) wt *= std::max(cosine, 0.05f);
-  }
-  if (!(wt > 0.f)) return false;
-  update_voxel(vox, sdf, wt, dir, s.max_weight);
-  if (s.best_view && measured && std::abs(sdf) <= s.band && hit_range <= s.best_range &&
-      cosine >= 0.f) {
-    update_best_view(vox, cosine, hit_range);
-  }
-  return true;
-}
-
-/// The free-space update (d = τ) of the voxels `mask` selects among four consecutive ones, as
-/// update_voxel does, with the weights' arithmetic for the four at once.
-[[gnu::always_inline]] inline void update_free_lanes(TsdfVoxel* vox, unsigned mask, float tau,
-                                                     const Eigen::Array4f& wts,
-                                                     const Eigen::Array4f& dx,
-                                                     const Eigen::Array4f& dy,
-                                                     const Eigen::Array4f& dz, float max_weight) {
-  const Eigen::Array4f w_old(vox[0].weight, vox[1].weight, vox[2].weight, vox[3].weight);
-  const Eigen::Array4f d_old(vox[0].distance_m, vox[1].distance_m, vox[2].distance_m,
-                             vox[3].distance_m);
-  const Eigen::Array4f total = w_old + wts;
-  const Eigen::Array4f d_new = (d_old * w_old + tau * wts) / total;
-  const Eigen::Array4f w_new = total.min(max_weight);
+/// The update of the voxels `mask` selects among four consecutive ones by distances sdf with
+/// weights wt, as update_voxel does (weighted running mean, direction sums, weight cap), the
+/// arithmetic for the four at once.
+[[gnu::always_inline]] inline void update_lanes(TsdfVoxel* vox, unsigned mask, simd::F4 sdf,
+                                                simd::F4 wt, simd::F4 dx, simd::F4 dy, simd::F4 dz,
+                                                float max_weight) {
+  using simd::F4;
+  const F4 max_w = simd::splat(max_weight), one = simd::splat(1.f);
+#ifdef SWEEPMAP_SSE2
+  // The four voxels' (distance, weight, Σx, Σy) transposed into lanes and back (SSE), Σz apart;
+  // the best-view fields are never loaded into float lanes.
+  static_assert(sizeof(TsdfVoxel) == 6 * sizeof(float) && offsetof(TsdfVoxel, distance_m) == 0 &&
+                offsetof(TsdfVoxel, weight) == 4 && offsetof(TsdfVoxel, direction_sum) == 8);
+  auto floats = [vox](int k) { return reinterpret_cast<float*>(vox + k); };
+  __m128 d_old = _mm_loadu_ps(floats(0)), w_old = _mm_loadu_ps(floats(1)),
+         x_old = _mm_loadu_ps(floats(2)), y_old = _mm_loadu_ps(floats(3));
+  _MM_TRANSPOSE4_PS(d_old, w_old, x_old, y_old);
+  const F4 z_old = simd::set4(vox[0].direction_sum.z(), vox[1].direction_sum.z(),
+                              vox[2].direction_sum.z(), vox[3].direction_sum.z());
+  const F4 wo{w_old};
+  const F4 total = wo + wt;
+  const simd::M4 capped = total > max_w;
   // Past the cap the direction sums are rescaled with the weight (rare: no division otherwise).
-  Eigen::Array4f scale = Eigen::Array4f::Ones();
-  if ((total > max_weight).any()) scale = (total > max_weight).select(max_weight / total, 1.f);
-  const Eigen::Array4f sx = dx * wts, sy = dy * wts, sz = dz * wts;
+  const F4 scale = simd::bits(capped) ? simd::select(capped, max_w / total, one) : one;
+  __m128 d_new = ((F4{d_old} * wo + sdf * wt) / total).x, w_new = simd::min(total, max_w).x;
+  __m128 x_new = ((F4{x_old} + dx * wt) * scale).x, y_new = ((F4{y_old} + dy * wt) * scale).x;
+  alignas(16) float z_new[4];
+  simd::store(z_new, (z_old + dz * wt) * scale);
+  _MM_TRANSPOSE4_PS(d_new, w_new, x_new, y_new);
+  const __m128 rows[4] = {d_new, w_new, x_new, y_new};
+  for (unsigned m = mask; m != 0; m &= m - 1) {
+    const int k = std::countr_zero(m);
+    _mm_storeu_ps(floats(k), rows[k]);
+    vox[k].direction_sum.z() = z_new[k];
+  }
+#else
+  const F4 w_old = simd::set4(vox[0].weight, vox[1].weight, vox[2].weight, vox[3].weight);
+  const F4 d_old =
+      simd::set4(vox[0].distance_m, vox[1].distance_m, vox[2].distance_m, vox[3].distance_m);
+  const F4 total = w_old + wt;
+  alignas(16) float d_new[4], w_new[4], sx[4], sy[4], sz[4], scale[4];
+  simd::store(d_new, (d_old * w_old + sdf * wt) / total);
+  simd::store(w_new, simd::min(total, max_w));
+  // Past the cap the direction sums are rescaled with the weight (rare: no division otherwise).
+  const simd::M4 capped = total > max_w;
+  simd::store(scale, simd::bits(capped) ? simd::select(capped, max_w / total, one) : one);
+  simd::store(sx, dx * wt);
+  simd::store(sy, dy * wt);
+  simd::store(sz, dz * wt);
   for (unsigned m = mask; m != 0; m &= m - 1) {
     const int k = std::countr_zero(m);
     TsdfVoxel& v = vox[k];
@@ -822,6 +940,7 @@ inline bool update_band_voxel(const FrameSetup& s, TsdfVoxel& vox, float czk, fl
     v.weight = w_new[k];
     v.direction_sum = (v.direction_sum + Vec3f(sx[k], sy[k], sz[k])) * scale[k];
   }
+#endif
 }
 
 /// Projective update of one block: the voxel centres of its needed octants, four (a row of an
@@ -829,9 +948,10 @@ inline bool update_band_voxel(const FrameSetup& s, TsdfVoxel& vox, float czk, fl
 /// without projection; the others are projected and their four voxels classified at once (SIMD,
 /// no branches): free space (a hit more than τ behind the voxel, or a ray without hit that
 /// carves this far) gets the free-space update (d = τ, no depth-image work), the truncation
-/// band the full update, the rest nothing. Returns the number of voxels updated.
+/// band the full update, the rest nothing. `next` (optional): the block updated after this one,
+/// prefetched meanwhile. Returns the number of voxels updated.
 std::size_t integrate_block(const FrameSetup& s, const BlockCandidate& cand, double voxel_size,
-                            TsdfLayer::BlockT& block) {
+                            TsdfLayer::BlockT& block, const TsdfLayer::BlockT* next) {
   const Vec3i& b = cand.index;
   const Vec3d x0 = (b * kBlockSide).cast<double>() * voxel_size + Vec3d::Constant(0.5 * voxel_size);
   const Vec3f p0 = (x0 - s.cam).cast<float>();  // first voxel centre, from the camera (world)
@@ -848,81 +968,127 @@ std::size_t integrate_block(const FrameSetup& s, const BlockCandidate& cand, dou
   using simd::F4, simd::M4;
   const F4 max_range_v = simd::splat(s.max_range), tau_v = simd::splat(tau),
            neg_tau_v = simd::splat(-tau), no_hit_v = simd::splat(s.no_hit_range);
-  const F4 zero = simd::splat(0.f), min_z = simd::splat(1e-6f);
+  const F4 zero = simd::splat(0.f), one = simd::splat(1.f), min_z = simd::splat(1e-6f);
   const F4 fw_v = simd::splat(fw), fh_v = simd::splat(fh);
   const F4 u_max_v = simd::splat(u_max), v_max_v = simd::splat(v_max);
+  const F4 fx_v = simd::splat(s.fx), fy_v = simd::splat(s.fy), cx_v = simd::splat(s.cx),
+           cy_v = simd::splat(s.cy), min_wz = simd::splat(0.1f);
   const M4 carve_m = simd::mask(s.carve);
+  const std::size_t w = static_cast<std::size_t>(s.w);
+  std::array<Vec3f, kBlockSide> c_y, c_z;
+  for (int i = 0; i < kBlockSide; ++i) {
+    c_y[i] = c0 + static_cast<float>(i) * step_y;
+    c_z[i] = static_cast<float>(i) * step_z;
+  }
+  // The next block (when given) is fetched an eighth per octant, spread over this one's update.
+  constexpr std::size_t kLine = 64, kEighth = sizeof(TsdfLayer::BlockT) / 8;
+  static_assert(kEighth % kLine == 0);
   for (int octant = 0; octant < 8; ++octant) {
+    if (next) {
+      const char* bytes = reinterpret_cast<const char*>(next) + octant * kEighth;
+      for (std::size_t off = 0; off < kEighth; off += kLine) __builtin_prefetch(bytes + off, 1);
+    }
     if (!((cand.octants >> octant) & 1)) continue;
     const int ox = (octant & 1) * kHalf, oy = ((octant >> 1) & 1) * kHalf,
               oz = ((octant >> 2) & 1) * kHalf;
     const bool free_octant = (cand.free_octants >> octant) & 1;
-    const Eigen::Array4f lxs = Eigen::Array4f(0.f, 1.f, 2.f, 3.f) + static_cast<float>(ox);
-    const Eigen::Array4f pxs = p0.x() + lxs * v;
-    const Eigen::Array4f pxs2 = pxs.square();
-    const Eigen::Array4f czs_x = lxs * step_x.z();
+    const auto fox = static_cast<float>(ox);
+    const F4 lxs = simd::set4(fox, fox + 1.f, fox + 2.f, fox + 3.f);
+    const F4 pxs = simd::splat(p0.x()) + lxs * simd::splat(v);
+    const F4 pxs2 = pxs * pxs;
+    const F4 czs_x = lxs * simd::splat(step_x.z());
+    const F4 cxs_x = lxs * simd::splat(step_x.x()), cys_x = lxs * simd::splat(step_x.y());
     for (int lz = oz; lz < oz + kHalf; ++lz) {
       const float pz = p0.z() + lz * v;
       const bool row_above_floor =
           s.floor_on && s.carve && pz < 0.f && static_cast<float>(x0.z()) + lz * v >= s.floor_z;
+      const M4 above_floor_m = simd::mask(row_above_floor);
       for (int ly = oy; ly < oy + kHalf; ++ly) {
-        const Vec3f c_row = c0 + static_cast<float>(ly) * step_y + static_cast<float>(lz) * step_z;
-        const Eigen::Array4f cz = c_row.z() + czs_x;
+        // c0 + ly·step_y + lz·step_z, summed in that order.
+        const Vec3f c_row = c_y[ly] + c_z[lz];
+        const F4 cz = simd::splat(c_row.z()) + czs_x;
         const float py = p0.y() + ly * v;
         TsdfVoxel* row_voxels = &block.at(local_linear(ox, ly, lz));
-        const Eigen::Array4f rvs = (pxs2 + (py * py + pz * pz)).sqrt();
-        const Eigen::Array4f inv_rs = rvs.inverse();
-        // Unit directions camera → voxel.
-        const Eigen::Array4f dx = pxs * inv_rs, dy = py * inv_rs, dz = pz * inv_rs;
-        Eigen::Array4f wts = Eigen::Array4f::Ones();
-        if (s.inverse_square) wts = cz.max(0.1f).square().inverse();
+        // Ranges camera → voxel, with Eigen's square root (EIGEN_FAST_MATH: not always the
+        // correctly rounded one), as the maps have always been computed with it.
+        auto ranges = [&] {
+          Eigen::Array4f r;
+          simd::store(r.data(), pxs2 + simd::splat(py * py + pz * pz));
+          r = r.sqrt();
+          return simd::load(r.data());
+        };
+        // Unit directions camera → voxel, and the weights: only for rows that update a voxel.
+        auto directions = [&](F4 rvs, F4& dx, F4& dy, F4& dz, F4& wts) {
+          const F4 inv_rs = one / rvs;
+          dx = pxs * inv_rs;
+          dy = simd::splat(py) * inv_rs;
+          dz = simd::splat(pz) * inv_rs;
+          wts = one;
+          if (s.inverse_square) {
+            const F4 m = simd::max(cz, min_wz);
+            wts = one / (m * m);
+          }
+        };
+        F4 dx, dy, dz, wts;
         if (free_octant) {
-          update_free_lanes(row_voxels, kAll, tau, wts, dx, dy, dz, s.max_weight);
+          directions(ranges(), dx, dy, dz, wts);
+          update_lanes(row_voxels, kAll, tau_v, wts, dx, dy, dz, s.max_weight);
           count += kHalf;
           continue;
         }
-        const Eigen::Array4f inv_zs = cz.inverse();
-        const Eigen::Array4f ufs = s.fx * (c_row.x() + lxs * step_x.x()) * inv_zs + s.cx;
-        const Eigen::Array4f vfs = s.fy * (c_row.y() + lxs * step_x.y()) * inv_zs + s.cy;
+        const F4 inv_zs = one / cz;
+        const F4 ufv = fx_v * (simd::splat(c_row.x()) + cxs_x) * inv_zs + cx_v;
+        const F4 vfv = fy_v * (simd::splat(c_row.y()) + cys_x) * inv_zs + cy_v;
         // The four lanes at once (SIMD): which voxels are free space, which are in the band.
-        const F4 czv = simd::load(cz.data()), ufv = simd::load(ufs.data()),
-                 vfv = simd::load(vfs.data()), rvv = simd::load(rvs.data());
-        const M4 valid = (czv > min_z) & (ufv >= zero) & (vfv >= zero) & (ufv < fw_v) &
-                         (vfv < fh_v) & (rvv <= max_range_v);
+        const M4 in_image =
+            (cz > min_z) & (ufv >= zero) & (vfv >= zero) & (ufv < fw_v) & (vfv < fh_v);
+        if (!simd::bits(in_image)) continue;
+        const F4 rvs = ranges();
+        const unsigned valid_mask = simd::bits(in_image & (rvs <= max_range_v));
+        if (!valid_mask) continue;
         // Clamped into the image (max first: NaN → 0) so every lane's load is safe.
-        std::int32_t ius[kHalf], ivs[kHalf];
+        alignas(16) std::int32_t ius[kHalf], ivs[kHalf];
         simd::truncate(ius, simd::min(simd::max(ufv, zero), u_max_v));
         simd::truncate(ivs, simd::min(simd::max(vfv, zero), v_max_v));
         auto depth_at = [&](int k) {
-          return s.depth[static_cast<std::size_t>(ivs[k]) * static_cast<std::size_t>(s.w) +
-                         static_cast<std::size_t>(ius[k])];
+          return s.depth[static_cast<std::size_t>(ivs[k]) * w + static_cast<std::size_t>(ius[k])];
         };
         const F4 zmv = simd::set4(depth_at(0), depth_at(1), depth_at(2), depth_at(3));
-        const F4 to_range = rvv * simd::load(inv_zs.data());  // depth → range
+        const F4 to_range = rvs * inv_zs;  // depth → range
         const F4 hit_range = zmv * to_range;
         // +inf (no hit) and NaN fail the range test.
         const M4 hit = (zmv > zero) & (hit_range <= max_range_v);
-        const F4 sdf = (zmv - czv) * to_range;
+        const F4 sdf = (zmv - cz) * to_range;
         const M4 free_hit = hit & carve_m & (sdf >= tau_v);
         // Rays with no hit carve down to the stated floor, or within the plain no-hit range.
-        const M4 free_miss = simd::and_not(simd::mask(row_above_floor) | (rvv <= no_hit_v), hit);
+        const M4 free_miss = simd::and_not(above_floor_m | (rvs <= no_hit_v), hit);
         const M4 band = simd::and_not(hit & (sdf >= neg_tau_v) & (sdf <= tau_v), free_hit);
-        const unsigned free_mask = simd::bits(valid & (free_hit | free_miss));
-        const unsigned band_mask = simd::bits(valid & band);
-        float zms[kHalf], sdfs[kHalf], hit_ranges[kHalf];
-        if (band_mask) {
-          simd::store(zms, zmv);
-          simd::store(sdfs, sdf);
-          simd::store(hit_ranges, hit_range);
-        }
+        const unsigned free_mask = valid_mask & simd::bits(free_hit | free_miss);
+        const unsigned band_mask = valid_mask & simd::bits(band);
+        if (!(free_mask | band_mask)) continue;
+        directions(rvs, dx, dy, dz, wts);
         if (free_mask) {
-          update_free_lanes(row_voxels, free_mask, tau, wts, dx, dy, dz, s.max_weight);
-          count += static_cast<std::size_t>(std::popcount(free_mask));
+          update_lanes(row_voxels, free_mask, tau_v, wts, dx, dy, dz, s.max_weight);
+          count += static_cast<std::size_t>(simd::count(free_mask));
         }
-        for (unsigned m = band_mask; m != 0; m &= m - 1) {
-          const int k = std::countr_zero(m);
-          count += update_band_voxel(s, row_voxels[k], cz[k], ufs[k], vfs[k], zms[k], sdfs[k],
-                                     hit_ranges[k], Vec3f(dx[k], dy[k], dz[k]));
+        if (band_mask) {
+          F4 wt = wts, cosine;
+          const unsigned upd = band_lanes(s, band_mask, ius, ivs, ufv, vfv, zmv, sdf, wt, cosine);
+          if (!upd) continue;
+          update_lanes(row_voxels, upd, sdf, wt, dx, dy, dz, s.max_weight);
+          count += static_cast<std::size_t>(simd::count(upd));
+          if (!s.best_view) continue;
+          const unsigned best =
+              upd & simd::bits((sdf < tau_v) & (simd::abs(sdf) <= simd::splat(s.band)) &
+                               (hit_range <= simd::splat(s.best_range)) & (cosine >= zero));
+          if (!best) continue;
+          alignas(16) float cos_l[4], range_l[4];
+          simd::store(cos_l, cosine);
+          simd::store(range_l, hit_range);
+          for (unsigned m = best; m != 0; m &= m - 1) {
+            const int k = std::countr_zero(m);
+            update_best_view(row_voxels[k], cos_l[k], range_l[k]);
+          }
         }
       }
     }
@@ -1020,33 +1186,33 @@ IntegrationStats TsdfMap::integrate(const sim::DepthFrame& frame) {
     //    some voxel was updated (the hash map is not thread-safe: inserted serially below).
     std::vector<std::uint32_t> counts(blocks.size(), 0);
     std::vector<std::unique_ptr<TsdfLayer::BlockT>> created(blocks.size());
+    // The blocks in the map first, in a loop of independent finds (their memory accesses overlap;
+    // concurrent finds are safe: the hash map is only read until the serial insert below).
+    std::vector<TsdfLayer::BlockT*> existing(blocks.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 256),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                        for (std::size_t i = range.begin(); i != range.end(); ++i)
+                          existing[i] = layer_.find_block(blocks[i].index);
+                      });
     tbb::enumerable_thread_specific<std::unique_ptr<TsdfLayer::BlockT>> spares;
-    tbb::parallel_for(
-        tbb::blocked_range<std::size_t>(0, blocks.size(), 4),
-        [&](const tbb::blocked_range<std::size_t>& range) {
-          auto& spare = spares.local();
-          // Concurrent finds are safe: the hash map is only read until the serial insert below.
-          TsdfLayer::BlockT* next = layer_.find_block(blocks[range.begin()].index);
-          for (std::size_t bi = range.begin(); bi != range.end(); ++bi) {
-            TsdfLayer::BlockT* const existing = next;
-            next = bi + 1 != range.end() ? layer_.find_block(blocks[bi + 1].index) : nullptr;
-            if (next) {
-              // The next block's voxels stream in while this one is updated.
-              const char* bytes = reinterpret_cast<const char*>(next);
-              for (std::size_t off = 0; off < sizeof(TsdfLayer::BlockT); off += 64)
-                __builtin_prefetch(bytes + off, 1);
-            }
-            TsdfLayer::BlockT* block = existing;
-            if (!block) {
-              if (!spare) spare = std::make_unique<TsdfLayer::BlockT>();
-              block = spare.get();
-            }
-            counts[bi] =
-                static_cast<std::uint32_t>(integrate_block(s, blocks[bi], p.voxel_size_m, *block));
-            // A spare no voxel of which was updated is still pristine: reused.
-            if (!existing && counts[bi] > 0) created[bi] = std::move(spare);
-          }
-        });
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 4),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                        auto& spare = spares.local();
+                        for (std::size_t bi = range.begin(); bi != range.end(); ++bi) {
+                          TsdfLayer::BlockT* block = existing[bi];
+                          if (!block) {
+                            if (!spare) spare = std::make_unique<TsdfLayer::BlockT>();
+                            block = spare.get();
+                          }
+                          // The next block's voxels stream in while this one is updated.
+                          const TsdfLayer::BlockT* next =
+                              bi + 1 != range.end() ? existing[bi + 1] : nullptr;
+                          counts[bi] = static_cast<std::uint32_t>(
+                              integrate_block(s, blocks[bi], p.voxel_size_m, *block, next));
+                          // A spare no voxel of which was updated is still pristine: reused.
+                          if (!existing[bi] && counts[bi] > 0) created[bi] = std::move(spare);
+                        }
+                      });
     for (std::size_t i = 0; i < blocks.size(); ++i) {
       if (counts[i] == 0) continue;
       stats.voxels_updated += counts[i];
