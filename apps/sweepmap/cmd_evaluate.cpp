@@ -5,8 +5,6 @@
 #include <sweepmap/io/atomic_file.hpp>
 #include <sweepmap/pipeline/plan_file.hpp>
 
-#include <nlohmann/json.hpp>
-
 #include <cstdio>
 
 namespace sweepmap::cli {
@@ -25,41 +23,8 @@ int run_evaluate(const EvaluateArgs& a, const GlobalOptions& global) {
   io::ensure_output_dir(a.out);
   const Evaluation ev = evaluate_plan(loaded.mesh, std::move(plan), global.quiet);
   const auto& s = ev.scores;
-  nlohmann::json j;
-  j["scene"] = a.scene.path;
-  j["plan"] = a.plan;
-  j["coverage"] = s.coverage;
-  j["coverage_recon"] = s.coverage_recon;
-  j["fine_coverage_0p1"] = s.fine_coverage;
-  j["rmse_m"] = s.fine_rmse_m;
-  j["mission_time_s"] = ev.mission_time_s;
-  j["longest_drone_s"] = ev.longest_drone_s;
-  j["min_clearance_m"] = s.min_clearance_m;
-  j["safety_violations"] = s.safety_violations;
-  j["collisions"] = s.collisions;
-  j["samples"] = s.samples;
-  j["per_drone"] = nlohmann::json::array();
-  for (const auto& d : ev.drones) {
-    j["per_drone"].push_back({{"id", d.id},
-                              {"length_m", d.trajectory.length_m},
-                              {"time_s", d.trajectory.duration_s},
-                              {"photos", d.captures.size()},
-                              {"min_clearance_m", d.audit.min_clearance_m},
-                              {"collisions", d.collisions}});
-  }
-  j["recon_per_drone"] = nlohmann::json::array();
-  for (const auto& d : ev.recon) {
-    j["recon_per_drone"].push_back({{"id", d.id},
-                                    {"length_m", d.trajectory.length_m},
-                                    {"time_s", d.trajectory.duration_s},
-                                    {"min_clearance_m", d.audit.min_clearance_m},
-                                    {"safety_violations", d.audit.clearance_violations},
-                                    {"collisions", d.collisions}});
-  }
-  j["coverage_over_time"] = nlohmann::json::array();
-  for (const auto& [t, c] : s.coverage_over_time)
-    j["coverage_over_time"].push_back({{"t_s", t}, {"coverage", c}});
-  io::write_text_file(std::filesystem::path(a.out) / "evaluation.json", j.dump(1) + "\n");
+  io::write_text_file(std::filesystem::path(a.out) / "evaluation.json",
+                      evaluation_json(ev, a.scene.path, a.plan));
   if (!global.quiet) {
     std::printf(
         "coverage %.1f %% (recon alone %.1f %%), mission %.1f s, %d collisions, min "

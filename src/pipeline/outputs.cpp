@@ -8,6 +8,8 @@
 #include <sweepmap/pipeline/mission.hpp>
 #include <sweepmap/version.hpp>
 
+#include "audit_json.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -130,15 +132,7 @@ Json report_json(const MissionResult& r) {
                               {"efficiency", d.audit.efficiency},
                               {"ok", d.trajectory.ok}});
   }
-  j["recon_per_drone"] = Json::array();
-  for (const auto& d : r.recon_audit) {
-    j["recon_per_drone"].push_back({{"id", d.id},
-                                    {"length_m", d.trajectory.length_m},
-                                    {"time_s", d.trajectory.duration_s},
-                                    {"min_clearance_m", d.audit.min_clearance_m},
-                                    {"safety_violations", d.audit.clearance_violations},
-                                    {"collisions", d.collisions}});
-  }
+  j["recon_per_drone"] = detail::recon_audit_json(r.recon_audit);
   j["recon_descent_layers_m"] = Json::array();
   for (const auto& l : r.recon.descent) j["recon_descent_layers_m"].push_back(l.altitude_m);
   j["stage_seconds"] = r.stage_seconds;

@@ -5,6 +5,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "audit_json.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -194,6 +196,38 @@ Evaluation evaluate_plan(const scene::TriangleMesh& mesh, PlanFile plan, bool qu
   ev.recon = audit_recon(std::move(plan.recon_flights), world, p);
   add_audits(ev.scores, ev.drones, ev.recon);
   return ev;
+}
+
+std::string evaluation_json(const Evaluation& ev, const std::string& scene,
+                            const std::string& plan) {
+  const auto& s = ev.scores;
+  nlohmann::json j;
+  j["scene"] = scene;
+  j["plan"] = plan;
+  j["coverage"] = s.coverage;
+  j["coverage_recon"] = s.coverage_recon;
+  j["fine_coverage_0p1"] = s.fine_coverage;
+  j["rmse_m"] = s.fine_rmse_m;
+  j["mission_time_s"] = ev.mission_time_s;
+  j["longest_drone_s"] = ev.longest_drone_s;
+  j["min_clearance_m"] = s.min_clearance_m;
+  j["safety_violations"] = s.safety_violations;
+  j["collisions"] = s.collisions;
+  j["samples"] = s.samples;
+  j["per_drone"] = nlohmann::json::array();
+  for (const auto& d : ev.drones) {
+    j["per_drone"].push_back({{"id", d.id},
+                              {"length_m", d.trajectory.length_m},
+                              {"time_s", d.trajectory.duration_s},
+                              {"photos", d.captures.size()},
+                              {"min_clearance_m", d.audit.min_clearance_m},
+                              {"collisions", d.collisions}});
+  }
+  j["recon_per_drone"] = detail::recon_audit_json(ev.recon);
+  j["coverage_over_time"] = nlohmann::json::array();
+  for (const auto& [t, c] : s.coverage_over_time)
+    j["coverage_over_time"].push_back({{"t_s", t}, {"coverage", c}});
+  return j.dump(1) + "\n";
 }
 
 }  // namespace sweepmap

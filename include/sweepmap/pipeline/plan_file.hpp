@@ -17,6 +17,7 @@
 #include <sweepmap/pipeline/execution.hpp>
 
 #include <filesystem>
+#include <string>
 #include <vector>
 
 namespace sweepmap {
@@ -44,5 +45,9 @@ struct Evaluation {
 
 /// Flies every drone of `plan` in the simulator and scores it (DESIGN §4).
 Evaluation evaluate_plan(const scene::TriangleMesh& mesh, PlanFile plan, bool quiet = true);
+
+/// `evaluation.json` (what `sweepmap evaluate` writes) for an evaluation of `plan` on `scene`.
+std::string evaluation_json(const Evaluation& ev, const std::string& scene,
+                            const std::string& plan);
 
 }  // namespace sweepmap
