@@ -175,6 +175,31 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
   const double step = dp.step_m > 0.0 ? dp.step_m : 0.6 * params.tsdf.max_range_m;
   const sim::LegLimits lim{params.grid.speed_mps, params.grid.accel_mps2, params.grid.yaw_rate_dps,
                            params.grid.sample_hz};
+  // A leg list flown (with the follower's lag), and a flight appended to a drone's recon after
+  // its earlier flights (times shifted; the joint sample is not repeated).
+  const auto fly = [&](const std::vector<sim::Waypoint>& wps) {
+    sim::Flight f = sim::fly_straight_legs(wps, lim);
+    return params.follower_lag_s > 0.0 ? sim::follow(f, params.follower_lag_s) : f;
+  };
+  const auto append = [&](DroneRecon& dr, const sim::Flight& f,
+                          const std::vector<sim::Capture>& captures,
+                          const std::vector<sim::Waypoint>& waypoints) {
+    const double t0 = dr.flight.duration_s();
+    for (auto c : captures) {
+      c.t_s += t0;
+      dr.captures.push_back(c);
+    }
+    const bool skip_first = !dr.flight.samples.empty();
+    for (std::size_t i = skip_first ? 1 : 0; i < f.samples.size(); ++i) {
+      sim::FlightSample smp = f.samples[i];
+      smp.t_s += t0;
+      dr.flight.samples.push_back(smp);
+    }
+    dr.waypoints.insert(dr.waypoints.end(), waypoints.begin(), waypoints.end());
+    dr.length_m = dr.flight.length_m();
+    dr.time_s = dr.flight.duration_s();
+    run.plan.recon_time_s = std::max(run.plan.recon_time_s, dr.time_s);
+  };
   double altitude = run.plan.altitude_m;
   for (int k = 0; k < dp.max_layers; ++k) {
     const double next = std::max(altitude - step, lowest);
@@ -199,9 +224,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
     std::size_t count = 0;
     for (int d = 0; d < drones; ++d) {
       if (layer.waypoints[d].empty()) continue;
-      layer_flights[d] = sim::fly_straight_legs(layer.waypoints[d], lim);
-      if (params.follower_lag_s > 0.0)
-        layer_flights[d] = sim::follow(layer_flights[d], params.follower_lag_s);
+      layer_flights[d] = fly(layer.waypoints[d]);
       layer_captures[d] = sim::trigger_by_distance(layer_flights[d], layer.trigger_spacing_m);
       count += layer_captures[d].size();
     }
@@ -213,23 +236,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
     flights.clear();
     for (int d = 0; d < drones; ++d) {
       if (layer_flights[d].samples.empty()) continue;
-      // Appended to the drone's recon, after its earlier flights.
-      DroneRecon& dr = run.plan.drones[d];
-      const double t0 = dr.flight.duration_s();
-      for (auto c : layer_captures[d]) {
-        c.t_s += t0;
-        dr.captures.push_back(c);
-      }
-      const bool skip_first = !dr.flight.samples.empty();
-      for (std::size_t i = skip_first ? 1 : 0; i < layer_flights[d].samples.size(); ++i) {
-        sim::FlightSample smp = layer_flights[d].samples[i];
-        smp.t_s += t0;
-        dr.flight.samples.push_back(smp);
-      }
-      dr.waypoints.insert(dr.waypoints.end(), layer.waypoints[d].begin(), layer.waypoints[d].end());
-      dr.length_m = dr.flight.length_m();
-      dr.time_s = dr.flight.duration_s();
-      run.plan.recon_time_s = std::max(run.plan.recon_time_s, dr.time_s);
+      append(run.plan.drones[d], layer_flights[d], layer_captures[d], layer.waypoints[d]);
       flights.push_back(&layer_flights[d]);
     }
     mark_known_free(flights, false);
@@ -241,18 +248,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
     const Vec3d last = dr.flight.samples.back().p;
     if ((last - run.plan.depot).norm() < 1e-6) continue;
     const std::vector<sim::Waypoint> home{{last, false}, {run.plan.depot, false}};
-    sim::Flight leg = sim::fly_straight_legs(home, lim);
-    if (params.follower_lag_s > 0.0) leg = sim::follow(leg, params.follower_lag_s);
-    const double t0 = dr.flight.duration_s();
-    for (std::size_t i = 1; i < leg.samples.size(); ++i) {
-      sim::FlightSample smp = leg.samples[i];
-      smp.t_s += t0;
-      dr.flight.samples.push_back(smp);
-    }
-    dr.waypoints.push_back({run.plan.depot, false});
-    dr.length_m = dr.flight.length_m();
-    dr.time_s = dr.flight.duration_s();
-    run.plan.recon_time_s = std::max(run.plan.recon_time_s, dr.time_s);
+    append(dr, fly(home), {}, {home.back()});
   }
   return run;
 }
