@@ -3,16 +3,16 @@
 //
 //   build/bin/eval_coverable_bench SCENE [RADIUS_M ...] [--voxel V] [--samples N]
 //
-// The observable samples are drawn as `sweepmap plan` draws them (density 4 / v², seed 1); N of
-// them (default 40 000, chosen at random with a fixed seed) are tested. A sample counts as
-// coverable when a camera position exists that would see it well and keeps the radius from
-// the mesh: along one of 289 directions inside the 45° incidence cone (either side of the
-// surface), unoccluded from the sample, within R = 22.4 m, every 0.1 m, a point whose closest
-// mesh point (Embree) is at least the radius away and that lies at least the radius above the
-// scene's lowest vertex. The camera's aim and image bounds are free (the gimbal turns), and
-// whether the position can be reached is not checked: space enclosed by one-sided meshes (the
-// void under raised terrain) counts, so the figure can only overestimate what a plan can do.
-// Checked on bunker K = 4: 9 of the 199 193 samples our plan covers are not found coverable
+// The observable samples are drawn as `sweepmap plan` draws them (density 4 / v², seed 1, seen from
+// open sky within R: eval/surface_samples.hpp); N of them (default 40 000, chosen at random with a
+// fixed seed) are tested. A sample counts as coverable when a camera position exists that would see
+// it well and keeps the radius from the mesh: along one of 289 directions inside the 45° incidence
+// cone (either side of the surface), unoccluded from the sample, within R = 22.4 m, every 0.1 m, a
+// point whose closest mesh point (Embree) is at least the radius away and that lies at least the
+// radius above the scene's lowest vertex. The camera's aim and image bounds are free (the gimbal
+// turns), and whether the position can be reached is not checked: space enclosed by one-sided
+// meshes (the void under raised terrain) counts, so the figure can only overestimate what a plan
+// can do. Checked on bunker K = 4: 9 of the 199 193 samples our plan covers are not found coverable
 // (the directions are a grid), against 211 047 observable.
 #include <sweepmap/eval/surface_samples.hpp>
 #include <sweepmap/scene/load.hpp>
@@ -110,7 +110,9 @@ int main(int argc, char** argv) {
     eval::SamplingParams sp;
     sp.density_per_m2 = 4.0 / (voxel * voxel);
     sp.seed = 1;
-    auto samples = eval::observable_samples(world, eval::sample_surface(loaded.mesh, sp));
+    eval::ObservabilityParams op;
+    op.open_sky_range_m = 22.4;
+    auto samples = eval::observable_samples(world, eval::sample_surface(loaded.mesh, sp), op);
     std::mt19937 rng(1);
     std::shuffle(samples.begin(), samples.end(), rng);
     const std::size_t n = std::min(samples.size(), wanted);

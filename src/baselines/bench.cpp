@@ -32,6 +32,7 @@ std::vector<float> sorted_times(const eval::CoverageResult& c) {
 void fill_scores(BenchRow& row, const MissionScores& s, const PipelineParams& p) {
   row.coverage = s.coverage;
   row.coverage_recon = s.coverage_recon;
+  row.coverage_box_exit = s.coverage_box_exit;
   row.fine = p.fine_tsdf;
   row.fine_coverage = s.fine_coverage;
   row.fine_rmse_m = s.fine_rmse_m;

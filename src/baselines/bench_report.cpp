@@ -69,7 +69,7 @@ std::string csv_text(const std::vector<BenchRow>& rows) {
   o << "scene,method,drones,mission_time_s,recon_time_s,longest_drone_s,coverage,coverage_recon,"
        "fine_coverage_0p1,rmse_m,collisions,safety_violations,min_clearance_m,prior_violations,"
        "drones_used,time_to_80pct_s,time_to_90pct_s,time_to_95pct_s,voxel_m,safety_radius_m,"
-       "samples,plan_compute_s,wall_s\n";
+       "samples,plan_compute_s,wall_s,coverage_box_exit\n";
   for (const auto& r : rows) {
     double plan_s = 0.0;
     for (const auto& [stage, s] : r.stage_seconds) {
@@ -84,7 +84,8 @@ std::string csv_text(const std::vector<BenchRow>& rows) {
       << ',' << r.drones_used << ',' << fmt("%.2f", r.time_to(0.8)) << ','
       << fmt("%.2f", r.time_to(0.9)) << ',' << fmt("%.2f", r.time_to(0.95)) << ','
       << fmt("%.3f", r.voxel_m) << ',' << fmt("%.3f", r.safety_radius_m) << ',' << r.samples << ','
-      << fmt("%.3f", plan_s) << ',' << fmt("%.3f", r.wall_s) << '\n';
+      << fmt("%.3f", plan_s) << ',' << fmt("%.3f", r.wall_s) << ','
+      << fmt("%.5f", r.coverage_box_exit) << '\n';
   }
   return o.str();
 }

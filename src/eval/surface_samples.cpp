@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <optional>
 #include <random>
 
 namespace sweepmap::eval {
@@ -78,11 +80,62 @@ float exit_distance(const Aabb& box, const Vec3f& o, const Vec3f& d, bool& throu
   return best;
 }
 
+/// The highest surface of the mesh per cell of its footprint: a point lies in open sky when it is
+/// above its cell's height, or outside the footprint (and not below the scene).
+class SkyMap {
+ public:
+  SkyMap(const sim::RayCaster& caster, double cell_m) {
+    box_ = caster.mesh().bounds();
+    const Vec3d size = box_.size();
+    cell_ = cell_m > 0.0 ? cell_m : std::max(0.1, std::sqrt(size.x() * size.y() / 4e6));
+    nx_ = static_cast<int>(std::ceil(size.x() / cell_)) + 1;
+    ny_ = static_cast<int>(std::ceil(size.y() / cell_)) + 1;
+    const float top = static_cast<float>(box_.max.z() + 1.0);
+    std::vector<sim::Ray> rays(static_cast<std::size_t>(nx_) * ny_);
+    for (int j = 0; j < ny_; ++j) {
+      for (int i = 0; i < nx_; ++i) {
+        auto& r = rays[static_cast<std::size_t>(j) * nx_ + i];
+        r.origin = Vec3f(static_cast<float>(box_.min.x() + (i + 0.5) * cell_),
+                         static_cast<float>(box_.min.y() + (j + 0.5) * cell_), top);
+        r.direction = -Vec3f::UnitZ();
+      }
+    }
+    std::vector<sim::Hit> hits(rays.size());
+    caster.intersect(rays, hits, true);
+    height_.resize(rays.size());
+    for (std::size_t k = 0; k < rays.size(); ++k) {
+      height_[k] =
+          hits[k].hit() ? top - hits[k].distance_m : -std::numeric_limits<float>::infinity();
+    }
+  }
+  double cell() const { return cell_; }
+  bool open(const Vec3f& q) const {
+    const int i = static_cast<int>(std::floor((q.x() - box_.min.x()) / cell_));
+    const int j = static_cast<int>(std::floor((q.y() - box_.min.y()) / cell_));
+    if (i < 0 || j < 0 || i >= nx_ || j >= ny_) return q.z() >= box_.min.z();
+    return q.z() > height_[static_cast<std::size_t>(j) * nx_ + i] + 0.05f;
+  }
+
+ private:
+  Aabb box_;
+  double cell_ = 0.1;
+  int nx_ = 0, ny_ = 0;
+  std::vector<float> height_;
+};
+
 }  // namespace
 
 std::vector<std::uint8_t> observable(const sim::RayCaster& caster,
                                      const std::vector<SurfaceSample>& samples,
                                      const ObservabilityParams& params, Progress* progress) {
+  auto flags = observability(caster, samples, params, progress);
+  for (auto& f : flags) f = f == 1 ? 1 : 0;
+  return flags;
+}
+
+std::vector<std::uint8_t> observability(const sim::RayCaster& caster,
+                                        const std::vector<SurfaceSample>& samples,
+                                        const ObservabilityParams& params, Progress* progress) {
   std::vector<std::uint8_t> result(samples.size(), 0);
   Aabb box = caster.mesh().bounds();
   if (box.empty()) return result;
@@ -94,6 +147,8 @@ std::vector<std::uint8_t> observable(const sim::RayCaster& caster,
   box.min.y() -= margin;
   box.max += Vec3d::Constant(margin);
   const std::vector<Vec3f> cone = cone_directions(params.rays_per_side, params.cone_half_angle_deg);
+  std::optional<SkyMap> sky;
+  if (params.open_sky_range_m > 0.0) sky.emplace(caster, params.open_sky_cell_m);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, samples.size(), 256), [&](const auto& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       const SurfaceSample& s = samples[i];
@@ -119,6 +174,25 @@ std::vector<std::uint8_t> observable(const sim::RayCaster& caster,
             break;
           }
         }
+      }
+      if (seen && sky) {
+        // The open air it is seen from must be near: a point of open sky on an unobstructed
+        // ray of the cone, within the range.
+        const float range = static_cast<float>(params.open_sky_range_m);
+        const float step = static_cast<float>(sky->cell());
+        bool near = false;
+        for (std::size_t k = 0; k < cone.size() && !near; ++k) {
+          for (const float side : {1.f, -1.f}) {
+            const Vec3f d = side * (cone[k].x() * u + cone[k].y() * v + cone[k].z() * n);
+            const Vec3f o = s.position + side * params.offset_m * n;
+            const sim::Hit hit = caster.intersect(o, d, 0.f, range);
+            const float reach = hit.hit() ? hit.distance_m : range;
+            for (float t = 0.5f * step; t < reach && !near; t += step) near = sky->open(o + d * t);
+            if (near) break;
+          }
+        }
+        result[i] = near ? 1 : 2;
+        continue;
       }
       result[i] = seen ? 1 : 0;
     }

@@ -127,13 +127,30 @@ MissionScores score_photos(const scene::TriangleMesh& mesh, const sim::RayCaster
   const double range_m = p.gsd_m * camera.fx();
   const double density =
       p.sample_density_per_m2 > 0.0 ? p.sample_density_per_m2 : 4.0 / (p.voxel_m * p.voxel_m);
-  s.sample_points = eval::observable_samples(world, eval::sample_surface(mesh, {density, p.seed}));
-  s.samples = s.sample_points.size();
+  const auto drawn = eval::sample_surface(mesh, {density, p.seed});
+  eval::ObservabilityParams op;
+  if (p.observable_open_sky) op.open_sky_range_m = range_m;
+  const auto flags = eval::observability(world, drawn, op);
+  // Scored together: the observable samples first, then those only the box-exit test counts.
+  std::vector<eval::SurfaceSample> scored;
+  for (const int want : {1, 2}) {
+    for (std::size_t i = 0; i < drawn.size(); ++i)
+      if (flags[i] == want) scored.push_back(drawn[i]);
+  }
+  s.samples = static_cast<std::size_t>(std::count(flags.begin(), flags.end(), std::uint8_t{1}));
+  s.samples_no_open_sky = scored.size() - s.samples;
   eval::CoverageParams cp;
   cp.theta_t_deg = p.theta_t_deg;
   cp.range_m = range_m;
   cp.camera = camera;
-  s.detail = eval::score_coverage(world, s.sample_points, all_photos, cp);
+  s.detail = eval::score_coverage(world, scored, all_photos, cp);
+  s.coverage_box_exit = s.detail.fraction();
+  s.detail.covered.resize(s.samples);
+  s.detail.first_covered_s.resize(s.samples);
+  s.detail.covered_count = static_cast<std::size_t>(
+      std::count(s.detail.covered.begin(), s.detail.covered.end(), std::uint8_t{1}));
+  scored.resize(s.samples);
+  s.sample_points = std::move(scored);
   s.coverage = s.detail.fraction();
   s.coverage_recon =
       recon_photos.empty()

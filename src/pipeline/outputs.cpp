@@ -118,6 +118,8 @@ Json report_json(const MissionResult& r) {
   j["safety_violations"] = s.safety_violations;
   j["collisions"] = s.collisions;
   j["samples"] = s.samples;
+  j["samples_no_open_sky"] = s.samples_no_open_sky;
+  j["coverage_box_exit"] = s.coverage_box_exit;
   j["drones_used"] = r.routing.drones_used;
   j["vrp_lower_bound_s"] = r.routing.lower_bound;
   j["vrp_makespan_s"] = r.routing.makespan;
@@ -187,7 +189,15 @@ std::string report_md(const MissionResult& r, const std::string& scene_name) {
   md << buf;
   md << "| samples closer than the safety radius | " << s.safety_violations << " |\n";
   md << "| collisions | " << s.collisions << " |\n";
-  md << "| observable ground-truth samples | " << s.samples << " |\n\n";
+  md << "| observable ground-truth samples | " << s.samples << " |\n";
+  if (s.samples_no_open_sky > 0) {
+    std::snprintf(buf, sizeof buf,
+                  "| samples leaving the box but seen from no open sky within R (not counted) | "
+                  "%zu (coverage with them: %.2f %%) |\n",
+                  s.samples_no_open_sky, 100 * s.coverage_box_exit);
+    md << buf;
+  }
+  md << "\n";
 
   md << "## Drones\n\n| drone | sweeps | length m | time s | photos | min clearance m | efficiency "
         "|\n"

@@ -214,6 +214,8 @@ std::string evaluation_json(const Evaluation& ev, const std::string& scene,
   j["safety_violations"] = s.safety_violations;
   j["collisions"] = s.collisions;
   j["samples"] = s.samples;
+  j["samples_no_open_sky"] = s.samples_no_open_sky;
+  j["coverage_box_exit"] = s.coverage_box_exit;
   j["per_drone"] = nlohmann::json::array();
   for (const auto& d : ev.drones) {
     j["per_drone"].push_back({{"id", d.id},

@@ -114,15 +114,67 @@ TEST(Observability, BridgeDeckUndersideIs) {
   const sim::RayCaster caster(bridge);
   const auto samples = sample_surface(bridge, {10.0, 1});
   const auto flags = observable(caster, samples);
-  std::size_t n = 0, seen = 0;
+  // Also seen from open sky beside the deck, within the default range R.
+  ObservabilityParams with_sky;
+  with_sky.open_sky_range_m = 22.4;
+  const auto sky_flags = observable(caster, samples, with_sky);
+  std::size_t n = 0, seen = 0, seen_sky = 0;
   for (std::size_t i = 0; i < samples.size(); ++i) {
     const auto& s = samples[i];
     if (std::abs(s.position.z() - 8.f) > 1e-3f || s.normal.z() > -0.99f) continue;
     ++n;
     seen += flags[i];
+    seen_sky += sky_flags[i];
   }
   ASSERT_GT(n, 100u);
   EXPECT_GT(static_cast<double>(seen) / n, 0.98);
+  EXPECT_GT(static_cast<double>(seen_sky) / n, 0.98);
+}
+
+// A hill modelled the way scene kits build them: an open shell (a roof slab and a skirt round
+// its rim, no bottom) standing on a base terrain that runs on beneath it, with a gap under the
+// skirt. Rays from the buried ground under the shell's middle slip out through the gap, so the
+// box-exit test counts it; no point of open sky within the range sees it.
+TEST(Observability, GroundUnderAnOpenShellNeedsOpenSkyWithinRange) {
+  scene::TriangleMesh m;
+  scene::add_ground(m, {-100, -100, 0}, {100, 100, 0});  // triangles 0-1
+  scene::add_box(m, {-30, -30, 7.8}, {30, 30, 8});       // the shell's roof
+  scene::add_box(m, {-30, -30, 6}, {30, -29.8, 7.8});    // its skirt, 6 m above the ground
+  scene::add_box(m, {-30, 29.8, 6}, {30, 30, 7.8});
+  scene::add_box(m, {-30, -29.8, 6}, {-29.8, 29.8, 7.8});
+  scene::add_box(m, {29.8, -29.8, 6}, {30, 29.8, 7.8});
+  const sim::RayCaster caster(m);
+  const auto samples = sample_surface(m, {0.5, 1});
+  ObservabilityParams with_sky;
+  with_sky.open_sky_range_m = 22.4;
+  const auto box_rule = observability(caster, samples);
+  const auto sky_rule = observability(caster, samples, with_sky);
+  std::size_t middle = 0, middle_box = 0, middle_sky = 0, rim = 0, rim_sky = 0, open = 0,
+              open_sky = 0;
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    EXPECT_LE(box_rule[i], 1);                      // no range: 0 or 1 only
+    EXPECT_EQ(box_rule[i] != 0, sky_rule[i] != 0);  // the range only splits the observable
+    if (samples[i].triangle >= 2) continue;         // the ground only
+    const Vec3f p = samples[i].position;
+    const float r = std::max(std::abs(p.x()), std::abs(p.y()));
+    if (r < 5.f) {
+      ++middle;
+      middle_box += box_rule[i] == 1;
+      middle_sky += sky_rule[i] == 1;
+    } else if (r > 25.f && r < 29.f) {
+      ++rim;
+      rim_sky += sky_rule[i] == 1;
+    } else if (r > 40.f) {
+      ++open;
+      open_sky += sky_rule[i] == 1;
+    }
+  }
+  ASSERT_GT(middle, 20u);
+  ASSERT_GT(rim, 50u);
+  EXPECT_GT(middle_box, middle * 9 / 10);  // the box-exit test lets the buried middle through
+  EXPECT_EQ(middle_sky, 0u);               // no open sky within 22.4 m of it
+  EXPECT_GT(rim_sky, rim * 9 / 10);        // the gap's open sky is near the rim
+  EXPECT_EQ(open_sky, open);               // open ground is unchanged
 }
 
 }  // namespace

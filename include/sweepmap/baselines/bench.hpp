@@ -34,7 +34,8 @@ struct BenchRow {
   int drones = 0;
   double mission_time_s = 0.0, recon_time_s = 0.0, longest_drone_s = 0.0;
   double coverage = 0.0, coverage_recon = 0.0;
-  bool fine = false;  ///< fine-TSDF scores computed
+  double coverage_box_exit = 0.0;  ///< counting the samples seen from no open sky within R
+  bool fine = false;               ///< fine-TSDF scores computed
   double fine_coverage = 0.0, fine_rmse_m = 0.0;
   int collisions = 0, safety_violations = 0, prior_violations = 0;
   double min_clearance_m = 0.0;

@@ -38,7 +38,11 @@ struct DronePlan {
 
 /// The scores of DESIGN §4.
 struct MissionScores {
-  std::size_t samples = 0;      ///< observable ground-truth samples
+  std::size_t samples = 0;  ///< observable ground-truth samples
+  /// Samples the box-exit test alone counts but no open sky within R sees (0 when
+  /// PipelineParams::observable_open_sky is off), and the coverage with them counted.
+  std::size_t samples_no_open_sky = 0;
+  double coverage_box_exit = 0.0;
   double coverage = 0.0;        ///< recon + plan photos
   double coverage_recon = 0.0;  ///< recon photos alone
   double fine_coverage = 0.0;   ///< fine TSDF surface within fine_voxel_m of the samples

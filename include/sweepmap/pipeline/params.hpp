@@ -53,6 +53,10 @@ struct PipelineParams {
   double sample_density_per_m2 = 0.0;  ///< scoring samples; 0: one per (voxel / 2)²
   double fine_voxel_m = 0.1;           ///< fine TSDF of the captured views (thesis Table III)
   bool fine_tsdf = true;               ///< build the fine reconstruction and score it
+  /// Observable samples must also be seen from open sky (nothing above) within the range R, not
+  /// only leave the scene's box (eval/surface_samples.hpp): this drops faces buried under
+  /// one-sided shells that the box-exit test lets through gaps. Both coverages are reported.
+  bool observable_open_sky = true;
   /// Planning rounds: 1 plans once on the recon's prior (the thesis); 2 adds a round planned on
   /// the map updated with round 1's photos (what is still poorly observed, newly seen space).
   /// Experimental: more than one round is NOT safe yet — on the bundled city, round 2 flew
