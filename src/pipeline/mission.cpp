@@ -324,7 +324,7 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   for (const auto& s : r.sweeps.sweeps) {
     const double speed = speed_of(s);
     sweep_speed.push_back(speed);
-    vrp_sweeps.push_back({s.entry_m, s.exit_m, s.length_m() / speed});
+    vrp_sweeps.push_back({s.entry_m, s.exit_m, s.length_m() / speed, speed});
   }
   const double top = recon.plan.altitude_m;
   const double clearance = plan_radius, step = p.voxel_m;
@@ -356,6 +356,7 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
       vo.solver.seed = p.seed;
       vo.solver.max_iterations = p.vrp_iterations;
       vo.solver.time_limit_s = p.vrp_time_limit_s;
+      if (p.vrp_dynamics) vo.dynamics = {p.v_max_mps, p.a_max_mps2};
       r.routing = vrp::route_sweeps(input, depot, p.drones, transit, vo);
       for (auto& route : r.routing.drones) {
         for (auto& ds : route) ds.sweep = active[ds.sweep];  // back to r.sweeps indices

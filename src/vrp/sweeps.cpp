@@ -6,8 +6,61 @@
 
 namespace sweepmap::vrp {
 
+namespace {
+
+/// Minimum time along a line of length d from speed s0 to s1 (negative: moving backwards), with
+/// |speed| <= v and |acceleration| <= a.
+double line_time(double d, double s0, double s1, double v, double a) {
+  double t = 0.0;
+  if (s0 < 0.0) {  // brake first, then cover the ground lost
+    t += -s0 / a;
+    d += s0 * s0 / (2.0 * a);
+    s0 = 0.0;
+  }
+  if (s1 < 0.0) {
+    t += -s1 / a;
+    d += s1 * s1 / (2.0 * a);
+    s1 = 0.0;
+  }
+  s0 = std::min(s0, v);
+  s1 = std::min(s1, v);
+  if (d < std::abs(s1 * s1 - s0 * s0) / (2.0 * a)) {
+    // Too short to change speed fully: the mean speed over it.
+    return t + (s0 + s1 > 0.0 ? 2.0 * d / (s0 + s1) : 0.0);
+  }
+  const double peak = std::min(v, std::sqrt(a * d + 0.5 * (s0 * s0 + s1 * s1)));
+  const double ramps = (2.0 * peak * peak - s0 * s0 - s1 * s1) / (2.0 * a);
+  t += (peak - s0) / a + (peak - s1) / a;
+  if (peak > 0.0) t += std::max(0.0, d - ramps) / peak;
+  return t;
+}
+
+}  // namespace
+
+double transit_overhead_s(const Vec3d& delta, const Vec3d& v_exit, const Vec3d& v_entry,
+                          const TransitDynamics& dyn) {
+  if (!dyn.enabled()) return 0.0;
+  const double d = delta.norm();
+  Vec3d u;
+  if (d > 1e-6) {
+    u = delta / d;
+  } else if (v_exit.norm() > 1e-9) {
+    u = v_exit.normalized();
+  } else if (v_entry.norm() > 1e-9) {
+    u = v_entry.normalized();
+  } else {
+    return 0.0;
+  }
+  const double s0 = v_exit.dot(u), s1 = v_entry.dot(u);
+  const double across = (v_exit - s0 * u).norm() + (v_entry - s1 * u).norm();
+  const double t =
+      line_time(d, s0, s1, dyn.v_max_mps, dyn.a_max_mps2) + 0.5 * across / dyn.a_max_mps2;
+  return std::max(0.0, t - d / dyn.v_max_mps);
+}
+
 Problem sweep_problem(const std::vector<Sweep>& sweeps, const Vec3d& depot, int drones,
-                      const TransitCost& transit, bool symmetric_transit) {
+                      const TransitCost& transit, bool symmetric_transit,
+                      const TransitDynamics& dynamics) {
   const int S = static_cast<int>(sweeps.size());
   for (int i = 0; i < S; ++i)
     if (!std::isfinite(sweeps[i].length) || sweeps[i].length < 0 || !sweeps[i].a.allFinite() ||
@@ -42,6 +95,14 @@ Problem sweep_problem(const std::vector<Sweep>& sweeps, const Vec3d& depot, int 
   // 1 + 2i (a), node 2 + 2i at point 2 + 2i (b).
   auto entry_pt = [](int n) { return n; };
   auto exit_pt = [](int n) { return n == 0 ? 0 : (n % 2 == 1 ? n + 1 : n - 1); };
+  // Velocity of node n's sweep (the same at entry and exit: a straight pass); 0 at the depot.
+  auto velocity = [&](int n) -> Vec3d {
+    if (n == 0) return Vec3d::Zero();
+    const Sweep& s = sweeps[(n - 1) / 2];
+    const Vec3d dir = n % 2 == 1 ? Vec3d(s.b - s.a) : Vec3d(s.a - s.b);
+    const double len = dir.norm();
+    return len > 1e-9 ? Vec3d(dir * (s.speed_mps / len)) : Vec3d::Zero();
+  };
   // Forward node 1 + 2i enters at a (point 1 + 2i) and leaves at b (point 2 + 2i); backward
   // node 2 + 2i enters at b (point 2 + 2i) and leaves at a (point 1 + 2i).
   Problem prob;
@@ -54,7 +115,11 @@ Problem sweep_problem(const std::vector<Sweep>& sweeps, const Vec3d& depot, int 
     for (int y = 0; y < N; ++y) {
       if (x == y) continue;
       const double len = y == 0 ? 0.0 : sweeps[(y - 1) / 2].length;
-      prob.cost(x, y) = T(exit_pt(x), entry_pt(y)) + len;
+      const double extra = dynamics.enabled()
+                               ? transit_overhead_s(pts[entry_pt(y)] - pts[exit_pt(x)], velocity(x),
+                                                    velocity(y), dynamics)
+                               : 0.0;
+      prob.cost(x, y) = T(exit_pt(x), entry_pt(y)) + extra + len;
     }
   prob.depot = 0;
   prob.vehicles = drones;
@@ -65,7 +130,8 @@ SweepRouting route_sweeps(const std::vector<Sweep>& sweeps, const Vec3d& depot, 
                           const TransitCost& transit, const SweepRoutingOptions& options) {
   if (drones < 1)
     throw InputError("vrp sweeps: drones must be at least 1 (got " + std::to_string(drones) + ")");
-  const Problem prob = sweep_problem(sweeps, depot, drones, transit, options.symmetric_transit);
+  const Problem prob =
+      sweep_problem(sweeps, depot, drones, transit, options.symmetric_transit, options.dynamics);
   SweepRouting out;
   out.solution = solve(prob, options.solver);
   for (std::size_t k = 0; k < out.solution.routes.size(); ++k) {

@@ -108,5 +108,65 @@ TEST(VrpSweeps, RejectsBadTransit) {
   EXPECT_THROW(route_sweeps(sweeps, Vec3d::Zero(), 0, straight), InputError);
 }
 
+TEST(VrpSweeps, TransitOverheadFollowsTheDynamics) {
+  const TransitDynamics dyn{2.0, 1.0};
+  // Rest to rest over a long line: one ramp up and one down, v / a beyond d / v.
+  EXPECT_NEAR(transit_overhead_s({50, 0, 0}, Vec3d::Zero(), Vec3d::Zero(), dyn), 2.0, 1e-9);
+  // Flying on at cruise speed costs nothing extra.
+  EXPECT_NEAR(transit_overhead_s({10, 0, 0}, {2, 0, 0}, {2, 0, 0}, dyn), 0.0, 1e-9);
+  // Short rest-to-rest hop: a triangle profile, 2·sqrt(d / a) in all.
+  EXPECT_NEAR(transit_overhead_s({1, 0, 0}, Vec3d::Zero(), Vec3d::Zero(), dyn), 2.0 - 0.5, 1e-9);
+  // Leaving at 1 m/s the wrong way: brake (1 s), cover the 0.5 m lost, then as from rest.
+  const double back = transit_overhead_s({50, 0, 0}, {-1, 0, 0}, Vec3d::Zero(), dyn);
+  EXPECT_NEAR(back, 1.0 + 0.5 / 2.0 + 2.0, 1e-9);
+  // A sideways exit velocity costs half its cancelling time.
+  EXPECT_NEAR(transit_overhead_s({50, 0, 0}, {0, 1, 0}, Vec3d::Zero(), dyn), 2.0 + 0.5, 1e-9);
+  // Off without limits.
+  EXPECT_EQ(transit_overhead_s({50, 0, 0}, Vec3d::Zero(), Vec3d::Zero(), {}), 0.0);
+}
+
+TEST(VrpSweeps, DynamicsCostsAreWhatTheSolverMinimises) {
+  // A lawn-mower of short passes at 1.5 m/s plus scattered ones: every route's cost is its
+  // transits, the sweeps and the velocity changes between them (transit_overhead_s), so turning
+  // back costs more than flying on and the depot legs start and end at rest.
+  std::vector<Sweep> sweeps;
+  for (int i = 0; i < 6; ++i)
+    sweeps.push_back({Vec3d(0, 3.0 * i, 5), Vec3d(12, 3.0 * i, 5), 8.0, 1.5});
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-30, 30);
+  for (int i = 0; i < 6; ++i) {
+    const Vec3d a(u(rng), u(rng), 5), b = a + Vec3d(4, 2, 0);
+    sweeps.push_back({a, b, std::sqrt(20.0) / 1.5, 1.5});
+  }
+  const TransitDynamics dyn{2.0, 0.9};
+  auto time = [](const Vec3d& p, const Vec3d& q) { return (q - p).norm() / 2.0; };
+  SweepRoutingOptions o;
+  o.solver.time_limit_s = 0;
+  o.solver.max_iterations = 300;
+  o.dynamics = dyn;
+  const auto r = route_sweeps(sweeps, Vec3d(0, -10, 0), 2, time, o);
+  double longest = 0.0;
+  for (const auto& order : r.drones) {
+    if (order.empty()) continue;
+    double c = 0.0;
+    Vec3d at(0, -10, 0), v = Vec3d::Zero();
+    for (const auto& d : order) {
+      const Sweep& s = sweeps[d.sweep];
+      const Vec3d in = d.reversed ? s.b : s.a, out = d.reversed ? s.a : s.b;
+      const Vec3d vel = (out - in).normalized() * s.speed_mps;
+      c += time(at, in) + transit_overhead_s(in - at, v, vel, dyn) + s.length;
+      at = out;
+      v = vel;
+    }
+    c += time(at, Vec3d(0, -10, 0)) +
+         transit_overhead_s(Vec3d(0, -10, 0) - at, v, Vec3d::Zero(), dyn);
+    longest = std::max(longest, c);
+  }
+  EXPECT_NEAR(r.makespan, longest, 1e-6);
+  o.dynamics = {};
+  const auto flat = route_sweeps(sweeps, Vec3d(0, -10, 0), 2, time, o);
+  EXPECT_GT(r.makespan, flat.makespan + 12 * 0.5);  // a turn or a ramp at every sweep at least
+}
+
 }  // namespace
 }  // namespace sweepmap::vrp

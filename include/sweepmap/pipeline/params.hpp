@@ -77,8 +77,10 @@ struct PipelineParams {
   double gap_view_min_gain = 0.0007;
   // Global planner
   std::int64_t vrp_iterations = 3000;  ///< search rounds (deterministic for the seed)
-  double vrp_time_limit_s = 0.0;       ///< wall-clock cap on the search, 0 = none: the iterations
-                                       ///< alone decide, so results do not depend on machine load
+  /// Transit costs also pay for changing velocity between sweeps (vrp::TransitDynamics).
+  bool vrp_dynamics = true;
+  double vrp_time_limit_s = 0.0;  ///< wall-clock cap on the search, 0 = none: the iterations
+                                  ///< alone decide, so results do not depend on machine load
 };
 
 /// The distance planning keeps from the prior's surfaces: safety_radius_m +
