@@ -282,6 +282,17 @@ void run_in_arena(int max_threads, F&& f) {
   arena->execute(f);
 }
 
+/// tbb::parallel_for over a blocked range, or the body over the whole range when the arena has a
+/// single thread (no tasks to split and schedule: the frame's phases are short).
+template <typename Range, typename Body>
+void parallel_for_range(const Range& range, const Body& body) {
+  if (tbb::this_task_arena::max_concurrency() == 1) {
+    body(range);
+  } else {
+    tbb::parallel_for(range, body);
+  }
+}
+
 void check_params(const TsdfParams& p) {
   if (!(p.voxel_size_m > 0.0) || !std::isfinite(p.voxel_size_m)) {
     throw InputError("map: voxel size " + std::to_string(p.voxel_size_m) +
@@ -430,45 +441,64 @@ class ReachTiles {
     const F4 hit_limit4 = simd::splat(hit_limit), miss_limit4 = simd::splat(miss_limit);
     int tw = (w + kTile - 1) / kTile, th = (h + kTile - 1) / kTile;
     Level base{tw, th, std::vector<Tile>(static_cast<std::size_t>(tw) * th)};
-    tbb::parallel_for(tbb::blocked_range<int>(0, th), [&](const tbb::blocked_range<int>& rows) {
+    std::vector<float> rx2s(static_cast<std::size_t>(w));
+    for (int u = 0; u < w; ++u) {
+      rx2s[static_cast<std::size_t>(u)] =
+          rxs[static_cast<std::size_t>(u)] * rxs[static_cast<std::size_t>(u)];
+    }
+    // Per tile of a row of tiles: the SIMD lanes keep the least and greatest depth of a hit
+    // (z ± τ and max(z − τ, 0) are monotonic in z, so their bounds follow from those once per
+    // tile); the pixels past the last four of a tile's row are taken one by one.
+    struct Acc {
+      F4 zmin4, zmax4;
+      M4 sure4;
+      float lo, hi, free;
+      bool any_miss;
+    };
+    parallel_for_range(tbb::blocked_range<int>(0, th), [&](const tbb::blocked_range<int>& rows) {
+      std::vector<Acc> accs(static_cast<std::size_t>(tw));
       for (int ty = rows.begin(); ty != rows.end(); ++ty) {
         const int v0 = ty * kTile, v1 = std::min(h, v0 + kTile);
-        for (int tx = 0; tx < tw; ++tx) {
-          const int u0 = tx * kTile, u1 = std::min(w, u0 + kTile);
-          // Four pixels at a time (SIMD), the rest of a row one by one. The SIMD lanes keep the
-          // least and greatest depth of a hit: z ± τ and max(z − τ, 0) are monotonic in z, so
-          // their bounds follow from those once per tile.
-          F4 zmin4 = inf4, zmax4 = neg_inf4;
-          M4 sure4 = simd::mask(true);
-          float lo = inf, hi = -inf, free = inf;
-          bool any_miss = false;
-          for (int v = v0; v < v1; ++v) {
-            const float ry = (v + 0.5f - s.cy) * inv_fy, ry2 = ry * ry + 1.f;
-            const float* row = depth + static_cast<std::size_t>(v) * w + u0;
-            const float* rx_row = rxs.data() + u0;
-            const int n = u1 - u0;
-            const F4 ry2v = simd::splat(ry2);
+        for (Acc& a : accs) a = {inf4, neg_inf4, simd::mask(true), inf, -inf, inf, false};
+        // Pixel rows across all tiles of the row of tiles (four pixels at a time).
+        for (int v = v0; v < v1; ++v) {
+          const float ry = (v + 0.5f - s.cy) * inv_fy, ry2 = ry * ry + 1.f;
+          const F4 ry2v = simd::splat(ry2);
+          const float* depth_row = depth + static_cast<std::size_t>(v) * w;
+          for (int tx = 0; tx < tw; ++tx) {
+            Acc& a = accs[static_cast<std::size_t>(tx)];
+            const int u0 = tx * kTile, n = std::min(w, u0 + kTile) - u0;
+            const float* row = depth_row + u0;
+            const float* rx2_row = rx2s.data() + u0;
             int i = 0;
             for (; i + 4 <= n; i += 4) {
-              const F4 z = simd::load(row + i), rx = simd::load(rx_row + i);
-              const F4 range2 = z * z * (rx * rx + ry2v);  // +inf when no hit
+              const F4 z = simd::load(row + i), rx2 = simd::load(rx2_row + i);
+              const F4 range2 = z * z * (rx2 + ry2v);  // +inf when no hit
               const M4 positive = z > zero4;
               const M4 hit = positive & (range2 <= hit_limit4);
-              sure4 = sure4 & positive & (range2 <= miss_limit4);
-              zmin4 = simd::min(zmin4, simd::select(hit, z, inf4));
-              zmax4 = simd::max(zmax4, simd::select(hit, z, neg_inf4));
+              a.sure4 = a.sure4 & positive & (range2 <= miss_limit4);
+              a.zmin4 = simd::min(a.zmin4, simd::select(hit, z, inf4));
+              a.zmax4 = simd::max(a.zmax4, simd::select(hit, z, neg_inf4));
             }
             for (; i < n; ++i) {
-              const float z = row[i], rx = rx_row[i];
-              const float range2 = z * z * (rx * rx + ry2);  // +inf when no hit
+              const float z = row[i];
+              const float range2 = z * z * (rx2_row[i] + ry2);  // +inf when no hit
               const bool hit = z > 0.f && range2 <= hit_limit;
               const bool sure_hit = z > 0.f && range2 <= miss_limit;
-              any_miss |= !sure_hit;
-              lo = std::min(lo, hit ? (carve ? 0.f : std::max(0.f, z - tau)) : inf);
-              hi = std::max(hi, hit ? z + tau : -inf);
-              free = std::min(free, hit ? z - tau : inf);
+              a.any_miss |= !sure_hit;
+              a.lo = std::min(a.lo, hit ? (carve ? 0.f : std::max(0.f, z - tau)) : inf);
+              a.hi = std::max(a.hi, hit ? z + tau : -inf);
+              a.free = std::min(a.free, hit ? z - tau : inf);
             }
           }
+        }
+        for (int tx = 0; tx < tw; ++tx) {
+          const int u0 = tx * kTile, u1 = std::min(w, u0 + kTile);
+          const Acc& a = accs[static_cast<std::size_t>(tx)];
+          const F4 zmin4 = a.zmin4, zmax4 = a.zmax4;
+          const M4 sure4 = a.sure4;
+          float lo = a.lo, hi = a.hi, free = a.free;
+          bool any_miss = a.any_miss;
           alignas(16) float zmin_l[4], zmax_l[4];
           simd::store(zmin_l, zmin4);
           simd::store(zmax_l, zmax4);
@@ -509,6 +539,26 @@ class ReachTiles {
         }
       }
     });
+    // Windows: per tile, the minimum over the 2^j × 2^j tiles from it (clipped to the image),
+    // so the bounds of a rectangle of at most 2^(j+1) tiles a side are four look-ups.
+    for (int j = 1; j <= kWindowLevels; ++j) {
+      const std::vector<Tile>& below = j == 1 ? base.tiles : windows_.back();
+      const int d = 1 << (j - 1);
+      std::vector<Tile> up(below.size());
+      parallel_for_range(tbb::blocked_range<int>(0, th), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y != rows.end(); ++y) {
+          const Tile* r0 = below.data() + static_cast<std::size_t>(y) * tw;
+          const Tile* r1 = y + d < th ? r0 + static_cast<std::size_t>(d) * tw : r0;
+          Tile* out = up.data() + static_cast<std::size_t>(y) * tw;
+          for (int x = 0; x < tw; ++x) {
+            const int xd = x + d < tw ? x + d : x;
+            out[x].store(simd::min(simd::min(r0[x].load(), r0[xd].load()),
+                                   simd::min(r1[x].load(), r1[xd].load())));
+          }
+        }
+      });
+      windows_.push_back(std::move(up));
+    }
     levels_.push_back(std::move(base));
     while (levels_.back().tw > 1 || levels_.back().th > 1) {
       const Level& below = levels_.back();
@@ -537,6 +587,31 @@ class ReachTiles {
              bool& miss) const {
     // Tiles of level l are kTile·2^l pixels wide: shifts, as the pixels are never negative.
     static_assert(kTile == 1 << kTileShift);
+    {
+      const int tx0 = u0 >> kTileShift, tx1 = u1 >> kTileShift;
+      const int ty0 = v0 >> kTileShift, ty1 = v1 >> kTileShift;
+      const int span = std::max(tx1 - tx0, ty1 - ty0);  // tiles a side, minus one
+      if (span < 2 << kWindowLevels) {
+        // The smallest window 2^j with 2^(j+1) > span: four windows cover the rectangle.
+        const int j = span == 0 ? 0 : std::bit_width(static_cast<unsigned>(span)) - 1;
+        const int d = 1 << j;
+        const std::vector<Tile>& win =
+            j == 0 ? levels_[0].tiles : windows_[static_cast<std::size_t>(j - 1)];
+        const int tw = levels_[0].tw;
+        const int xa = tx0, xb = std::max(tx0, tx1 - d + 1);
+        const int ya = ty0, yb = std::max(ty0, ty1 - d + 1);
+        const Tile* ra = win.data() + static_cast<std::size_t>(ya) * tw;
+        const Tile* rb = win.data() + static_cast<std::size_t>(yb) * tw;
+        Tile t;
+        t.store(simd::min(simd::min(ra[xa].load(), ra[xb].load()),
+                          simd::min(rb[xa].load(), rb[xb].load())));
+        near = t.near;
+        far = -t.neg_far;
+        free = t.free;
+        miss = t.miss < 0.f;
+        return;
+      }
+    }
     int l = 0, sh = kTileShift;
     while (l + 1 < static_cast<int>(levels_.size()) &&
            ((u1 >> sh) - (u0 >> sh) > 3 || (v1 >> sh) - (v0 >> sh) > 3)) {
@@ -575,6 +650,9 @@ class ReachTiles {
     std::vector<Tile> tiles;
   };
   std::vector<Level> levels_;
+  static constexpr int kWindowLevels = 3;
+  /// windows_[j − 1]: per tile, the 2^j × 2^j tiles from it (j = 1 … kWindowLevels).
+  std::vector<std::vector<Tile>> windows_;
 };
 
 /// One block a frame may update, and which of its eight 4³ octants may hold updated voxels.
@@ -584,6 +662,15 @@ struct BlockCandidate {
   /// Octants every voxel of which projects into the image in front of its pixel's free-space
   /// limit: each gets the free-space update (d = τ), no depth lookup needed.
   std::uint8_t free_octants;
+  /// Octants (a superset of free_octants) every voxel of which that projects into the image is in
+  /// front of its pixel's free-space limit: the image test alone picks the voxels to update.
+  std::uint8_t edge_free_octants;
+  /// Octants whose voxels all project into the image (in front of the camera).
+  std::uint8_t inside_octants;
+  /// Per octant, its rows of four voxels along x (bit 4·z + y, local to the octant) that update
+  /// nothing (beyond the camera-z interval of the pixels the octant covers), and those every
+  /// voxel of which in the image is free space (in front of those pixels' free-space limit).
+  std::array<std::uint16_t, 8> skip_rows, free_rows;
 };
 
 /// The blocks whose voxels a frame may update: an octree descent over the blocks of the frustum's
@@ -596,7 +683,10 @@ class BlockSelector {
   BlockSelector(const FrameSetup& s, const ReachTiles& tiles, double voxel_size)
       : s_(s), tiles_(tiles), voxel_(voxel_size), block_(voxel_size * kBlockSide) {}
 
-  std::vector<BlockCandidate> select(const Vec3i& lo, const Vec3i& hi) const {
+  /// The candidates into `out`; `parts`: per-subtree lists (kept between frames, as `out`, so
+  /// their memory is not allocated anew each frame).
+  void select(const Vec3i& lo, const Vec3i& hi, std::vector<std::vector<BlockCandidate>>& parts,
+              std::vector<BlockCandidate>& out) const {
     // The top two levels of the octree, serially: up to 64 subtrees.
     std::vector<std::pair<Vec3i, Vec3i>> boxes = {{lo, hi}}, next;
     for (int level = 0; level < 2; ++level) {
@@ -610,12 +700,18 @@ class BlockSelector {
       }
       boxes.swap(next);
     }
-    std::vector<std::vector<BlockCandidate>> parts(boxes.size());
-    tbb::parallel_for(std::size_t{0}, boxes.size(),
-                      [&](std::size_t i) { descend(boxes[i].first, boxes[i].second, parts[i]); });
-    std::vector<BlockCandidate> out;
-    for (const auto& part : parts) out.insert(out.end(), part.begin(), part.end());
-    return out;
+    if (parts.size() < boxes.size()) parts.resize(boxes.size());
+    parallel_for_range(tbb::blocked_range<std::size_t>(0, boxes.size(), 1),
+                       [&](const tbb::blocked_range<std::size_t>& range) {
+                         for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                           parts[i].clear();
+                           descend(boxes[i].first, boxes[i].second, parts[i]);
+                         }
+                       });
+    out.clear();
+    for (std::size_t i = 0; i < boxes.size(); ++i) {
+      out.insert(out.end(), parts[i].begin(), parts[i].end());
+    }
   }
 
  private:
@@ -678,7 +774,13 @@ class BlockSelector {
     return needed(Footprint::of(lo, hi), free_space);
   }
 
-  bool needed(const Footprint& f, bool* free_space) const {
+  /// The camera-z bounds of the pixels a footprint covers: voxels beyond [near, far] update
+  /// nothing, those in front of `free` (−inf: none) are free space when they are in the image.
+  struct Limits {
+    float near, far, free;
+  };
+
+  bool needed(const Footprint& f, bool* free_space, Limits* limits = nullptr) const {
     if (f.z_hi <= 1e-6f || f.z_lo > s_.max_range) return false;
     int u0 = 0, u1 = s_.w - 1, v0 = 0, v1 = s_.h - 1;
     if (!f.straddles) {
@@ -694,58 +796,135 @@ class BlockSelector {
     const bool needed = near <= far && f.z_hi >= near && f.z_lo <= far;
     if (free_space) {
       // Pixels with a hit carve up to τ before it; those without carve within the no-hit range
-      // (at least; farther down to the floor).
-      *free_space = needed && s_.carve && !f.straddles && f.u_lo >= 0.f && f.v_lo >= 0.f &&
-                    f.u_hi < s_.w && f.v_hi < s_.h && f.z_lo > 1e-6f && f.z_hi < free &&
-                    f.dist2_max <= s_.max_range * s_.max_range &&
-                    (!miss || f.dist2_max <= s_.no_hit_range * s_.no_hit_range);
+      // (at least; farther down to the floor). The pixels are those of the image the box covers.
+      const bool freeable = needed && s_.carve && !f.straddles && f.z_lo > 1e-6f &&
+                            f.dist2_max <= s_.max_range * s_.max_range &&
+                            (!miss || f.dist2_max <= s_.no_hit_range * s_.no_hit_range);
+      if (limits) *limits = {near, far, freeable ? free : -std::numeric_limits<float>::infinity()};
+      *free_space = freeable && f.z_hi < free && inside(f);
     }
     return needed;
   }
 
-  /// The octants of block b that may hold updated voxels, and those wholly in free space. The
-  /// octants' corners are the 3×3×3 lattice of the block's corners and midpoints.
-  void octants(const Vec3i& b, std::uint8_t& needed_mask, std::uint8_t& free_mask) const {
+  /// Whether the footprint lies wholly inside the image (in front of the camera).
+  bool inside(const Footprint& f) const {
+    return !f.straddles && f.u_lo >= 0.f && f.v_lo >= 0.f && f.u_hi < s_.w && f.v_hi < s_.h;
+  }
+
+  /// The octants of block b that may hold updated voxels, those wholly in free space (or in
+  /// free space where in the image), those wholly in the image, and per octant the rows to skip
+  /// or update as free space (row_masks()). An octant's box is that of its voxel centres,
+  /// widened by 1/64 voxel on every side (float rounding of the corners against the voxels' own
+  /// projections never crosses that). Four octants at a time (SIMD lanes: the octants of one
+  /// half of the block along z), corner by corner.
+  void octants(const Vec3i& b, BlockCandidate& cand) const {
     using simd::F4;
     const Vec3f c0 = s_.rot_t * (b.cast<double>() * block_ - s_.cam).cast<float>();
-    const float half = static_cast<float>(0.5 * block_);
-    const Vec3f ex = s_.rot_t.col(0) * half, ey = s_.rot_t.col(1) * half,
-                ez = s_.rot_t.col(2) * half;
-    // The 27 lattice points k = (k % 3, k / 3 % 3, k / 9), four at a time (SIMD; one lane of
-    // padding): camera coordinates, projection (0 at or behind the camera plane), distance².
-    static constexpr std::array<float, 28> kA = {0, 1, 2, 0, 1, 2, 0, 1, 2, 0, 1, 2, 0, 1,
-                                                 2, 0, 1, 2, 0, 1, 2, 0, 1, 2, 0, 1, 2, 0};
-    static constexpr std::array<float, 28> kB = {0, 0, 0, 1, 1, 1, 2, 2, 2, 0, 0, 0, 1, 1,
-                                                 1, 2, 2, 2, 0, 0, 0, 1, 1, 1, 2, 2, 2, 0};
-    static constexpr std::array<float, 28> kC = {0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1,
-                                                 1, 1, 1, 1, 2, 2, 2, 2, 2, 2, 2, 2, 2, 0};
-    std::array<F4, 28> pts;  // (z, u, v, distance²) per lattice point
-    for (int k = 0; k < 28; k += 4) {
-      const F4 a = simd::load(kA.data() + k), bb = simd::load(kB.data() + k),
-               c = simd::load(kC.data() + k);
-      // c0 + a·ex + b·ey + c·ez, summed in that order as Eigen does.
-      const F4 x = simd::splat(c0.x()) + a * simd::splat(ex.x()) + bb * simd::splat(ey.x()) +
-                   c * simd::splat(ez.x());
-      const F4 y = simd::splat(c0.y()) + a * simd::splat(ex.y()) + bb * simd::splat(ey.y()) +
-                   c * simd::splat(ez.y());
-      const F4 z = simd::splat(c0.z()) + a * simd::splat(ex.z()) + bb * simd::splat(ey.z()) +
-                   c * simd::splat(ez.z());
-      corners(x, y, z, pts.data() + k);
-    }
-    needed_mask = free_mask = 0;
-    for (int o = 0; o < 8; ++o) {
-      const int base = (o & 1) + 3 * ((o >> 1) & 1) + 9 * ((o >> 2) & 1);
-      F4 lo = pts[base], hi = pts[base];
-      for (int k = 1; k < 8; ++k) {
-        const F4 p = pts[base + (k & 1) + 3 * ((k >> 1) & 1) + 9 * ((k >> 2) & 1)];
-        lo = simd::min(lo, p);
-        hi = simd::max(hi, p);
+    const auto v = static_cast<float>(voxel_);
+    const Vec3f ex = s_.rot_t.col(0) * v, ey = s_.rot_t.col(1) * v, ez = s_.rot_t.col(2) * v;
+    constexpr float kLo = 0.5f - 1.f / 64, kSpan = kBlockSide / 2 - 1 + 2.f / 64;
+    constexpr float kHalf = kBlockSide / 2;
+    // Lower corners of octants (i & 1, i >> 1 & 1) in voxels along x and y.
+    const F4 ax = simd::set4(kLo, kLo + kHalf, kLo, kLo + kHalf);
+    const F4 ay = simd::set4(kLo, kLo, kLo + kHalf, kLo + kHalf);
+    const F4 front_z = simd::splat(1e-3f), one = simd::splat(1.f), zero = simd::splat(0.f);
+    const F4 fx = simd::splat(s_.fx), fy = simd::splat(s_.fy), cx = simd::splat(s_.cx),
+             cy = simd::splat(s_.cy);
+    cand.index = b;
+    cand.octants = cand.free_octants = cand.edge_free_octants = cand.inside_octants = 0;
+    cand.skip_rows.fill(0);
+    cand.free_rows.fill(0);
+    for (int zh = 0; zh < 2; ++zh) {
+      const float az = kLo + zh * kHalf;
+      F4 base[3];
+      for (int i = 0; i < 3; ++i) {
+        base[i] =
+            simd::splat(c0[i] + az * ez[i]) + ax * simd::splat(ex[i]) + ay * simd::splat(ey[i]);
       }
-      const Footprint f = Footprint::of(lo, hi);
-      bool free = false;
-      if (needed(f, &free)) needed_mask |= 1u << o;
-      if (free) free_mask |= 1u << o;
+      constexpr float inf = std::numeric_limits<float>::infinity();
+      F4 z_lo = simd::splat(inf), z_hi = simd::splat(-inf), u_lo = z_lo, u_hi = z_hi, v_lo = z_lo,
+         v_hi = z_hi, d2_hi = z_hi;
+      for (int k = 0; k < 8; ++k) {
+        F4 q[3];
+        for (int i = 0; i < 3; ++i) {
+          float off = 0.f;
+          if (k & 1) off += kSpan * ex[i];
+          if (k & 2) off += kSpan * ey[i];
+          if (k & 4) off += kSpan * ez[i];
+          q[i] = base[i] + simd::splat(off);
+        }
+        const simd::M4 front = q[2] > front_z;
+        const F4 inv_z = one / q[2];
+        const F4 u = simd::select(front, fx * q[0] * inv_z + cx, zero);
+        const F4 vv = simd::select(front, fy * q[1] * inv_z + cy, zero);
+        const F4 d2 = q[0] * q[0] + (q[1] * q[1] + q[2] * q[2]);
+        z_lo = simd::min(z_lo, q[2]);
+        z_hi = simd::max(z_hi, q[2]);
+        u_lo = simd::min(u_lo, u);
+        u_hi = simd::max(u_hi, u);
+        v_lo = simd::min(v_lo, vv);
+        v_hi = simd::max(v_hi, vv);
+        d2_hi = simd::max(d2_hi, d2);
+      }
+      alignas(16) float zl[4], zu[4], ul[4], uu[4], vl[4], vu[4], dd[4];
+      simd::store(zl, z_lo);
+      simd::store(zu, z_hi);
+      simd::store(ul, u_lo);
+      simd::store(uu, u_hi);
+      simd::store(vl, v_lo);
+      simd::store(vu, v_hi);
+      simd::store(dd, d2_hi);
+      for (int k = 0; k < 4; ++k) {
+        Footprint f;
+        f.z_lo = zl[k];
+        f.z_hi = zu[k];
+        f.u_lo = ul[k];
+        f.u_hi = uu[k];
+        f.v_lo = vl[k];
+        f.v_hi = vu[k];
+        f.dist2_max = std::max(0.f, dd[k]);
+        f.straddles = zl[k] <= 1e-3f;  // as Footprint::of()
+        bool free = false;
+        const int o = 4 * zh + k;
+        Limits lim;
+        if (!needed(f, &free, &lim)) continue;
+        cand.octants |= 1u << o;
+        if (free) {
+          cand.free_octants |= 1u << o;
+          continue;
+        }
+        if (f.z_hi < lim.free) cand.edge_free_octants |= 1u << o;
+        if (inside(f)) cand.inside_octants |= 1u << o;
+        row_masks(c0, ex, ey, ez, o, lim, cand);
+      }
     }
+  }
+
+  /// The rows of octant o to skip and those wholly free (see BlockCandidate), by the camera z of
+  /// their voxel centres against the octant's limits, with a margin for the rounding of these
+  /// z against those integrate_block() computes. c0: the block's corner, e*: voxel steps.
+  static void row_masks(const Vec3f& c0, const Vec3f& ex, const Vec3f& ey, const Vec3f& ez, int o,
+                        const Limits& lim, BlockCandidate& cand) {
+    using simd::F4;
+    auto margin = [](float z) { return 1e-4f * std::abs(z) + 1e-4f; };
+    const F4 near = simd::splat(lim.near - margin(lim.near));
+    const F4 far = simd::splat(lim.far + margin(lim.far));
+    const F4 free = simd::splat(lim.free - margin(lim.free));
+    constexpr int kHalf = kBlockSide / 2;
+    const int ox = (o & 1) * kHalf, oy = ((o >> 1) & 1) * kHalf, oz = ((o >> 2) & 1) * kHalf;
+    const float x0 = (ox + 0.5f) * ex.z(), x3 = (ox + 3.5f) * ex.z();
+    const auto foy = static_cast<float>(oy);
+    const F4 ys = (simd::set4(foy, foy + 1.f, foy + 2.f, foy + 3.f) + simd::splat(0.5f)) *
+                  simd::splat(ey.z());
+    unsigned skip = 0, frees = 0;
+    for (int k = 0; k < kHalf; ++k) {
+      const F4 z = simd::splat(c0.z() + (oz + k + 0.5f) * ez.z()) + ys;
+      const F4 lo = z + simd::splat(std::min(x0, x3)), hi = z + simd::splat(std::max(x0, x3));
+      skip |= simd::bits((lo > far) | (hi < near)) << (kHalf * k);
+      frees |= simd::bits(hi < free) << (kHalf * k);
+    }
+    cand.skip_rows[static_cast<std::size_t>(o)] = static_cast<std::uint16_t>(skip);
+    cand.free_rows[static_cast<std::size_t>(o)] = static_cast<std::uint16_t>(frees);
   }
 
   void descend(const Vec3i& lo, const Vec3i& hi, std::vector<BlockCandidate>& out) const {
@@ -757,14 +936,14 @@ class BlockSelector {
       return;
     }
     if (free_space) {
-      out.push_back({lo, 0xFF, 0xFF});
+      out.push_back({lo, 0xFF, 0xFF, 0xFF, 0xFF, {}, {}});
       return;
     }
     if (lo == hi) {
       // The octants of the block: 4³ voxels each.
-      std::uint8_t needed_octants = 0, free_octants = 0;
-      octants(lo, needed_octants, free_octants);
-      if (needed_octants) out.push_back({lo, needed_octants, free_octants});
+      BlockCandidate cand;
+      octants(lo, cand);
+      if (cand.octants) out.push_back(cand);
       return;
     }
     split(lo, hi, [&](const Vec3i& a, const Vec3i& b) { descend(a, b, out); });
@@ -821,7 +1000,7 @@ class BlockSelector {
   struct Pixels {
     float q00, q01, q10, q11, zr, zl, zd, zu;
   };
-  auto read = [&](int k) {
+  auto read = [&](int k) __attribute__((always_inline)) {
     // floor(uf − 0.5) and its truncation agree once clamped to ≥ 0 (uf ≥ 0).
     const int u0 = std::clamp(static_cast<int>(qu[k]), 0, w - 2);
     const int v0 = std::clamp(static_cast<int>(qv[k]), 0, h - 2);
@@ -914,6 +1093,13 @@ class BlockSelector {
   simd::store(z_new, (z_old + dz * wt) * scale);
   _MM_TRANSPOSE4_PS(d_new, w_new, x_new, y_new);
   const __m128 rows[4] = {d_new, w_new, x_new, y_new};
+  if (mask == 0xFu) {  // the common case, without a loop over the lanes
+    for (int k = 0; k < 4; ++k) {
+      _mm_storeu_ps(floats(k), rows[k]);
+      vox[k].direction_sum.z() = z_new[k];
+    }
+    return;
+  }
   for (unsigned m = mask; m != 0; m &= m - 1) {
     const int k = std::countr_zero(m);
     _mm_storeu_ps(floats(k), rows[k]);
@@ -944,8 +1130,10 @@ class BlockSelector {
 }
 
 /// Projective update of one block: the voxel centres of its needed octants, four (a row of an
-/// octant) at a time. The rows of an octant wholly in free space get the free-space update
-/// without projection; the others are projected and their four voxels classified at once (SIMD,
+/// octant) at a time. Rows the candidate marks as updating nothing are skipped; the rows of an
+/// octant wholly in free space, and rows marked free in an octant wholly in the image, get the
+/// free-space update without projection; rows marked free elsewhere get it where they project
+/// into the image; the others are projected and their four voxels classified at once (SIMD,
 /// no branches): free space (a hit more than τ behind the voxel, or a ray without hit that
 /// carves this far) gets the free-space update (d = τ, no depth-image work), the truncation
 /// band the full update, the rest nothing. `next` (optional): the block updated after this one,
@@ -992,6 +1180,11 @@ std::size_t integrate_block(const FrameSetup& s, const BlockCandidate& cand, dou
     const int ox = (octant & 1) * kHalf, oy = ((octant >> 1) & 1) * kHalf,
               oz = ((octant >> 2) & 1) * kHalf;
     const bool free_octant = (cand.free_octants >> octant) & 1;
+    const bool edge_free_octant = (cand.edge_free_octants >> octant) & 1;
+    const bool inside_octant = (cand.inside_octants >> octant) & 1;
+    // Rows beyond the octant's z bounds (with a margin for rounding) are skipped or wholly free.
+    const unsigned skip_rows = cand.skip_rows[static_cast<std::size_t>(octant)];
+    const unsigned free_rows = cand.free_rows[static_cast<std::size_t>(octant)];
     const auto fox = static_cast<float>(ox);
     const F4 lxs = simd::set4(fox, fox + 1.f, fox + 2.f, fox + 3.f);
     const F4 pxs = simd::splat(p0.x()) + lxs * simd::splat(v);
@@ -1030,10 +1223,20 @@ std::size_t integrate_block(const FrameSetup& s, const BlockCandidate& cand, dou
           }
         };
         F4 dx, dy, dz, wts;
-        if (free_octant) {
+        auto update_free = [&] {
           directions(ranges(), dx, dy, dz, wts);
           update_lanes(row_voxels, kAll, tau_v, wts, dx, dy, dz, s.max_weight);
           count += kHalf;
+        };
+        if (free_octant) {
+          update_free();
+          continue;
+        }
+        const unsigned row_bit = 1u << (kHalf * (lz - oz) + (ly - oy));
+        if (skip_rows & row_bit) continue;
+        const bool free_row = edge_free_octant || (free_rows & row_bit);
+        if (free_row && inside_octant) {
+          update_free();
           continue;
         }
         const F4 inv_zs = one / cz;
@@ -1042,8 +1245,15 @@ std::size_t integrate_block(const FrameSetup& s, const BlockCandidate& cand, dou
         // The four lanes at once (SIMD): which voxels are free space, which are in the band.
         const M4 in_image =
             (cz > min_z) & (ufv >= zero) & (vfv >= zero) & (ufv < fw_v) & (vfv < fh_v);
-        if (!simd::bits(in_image)) continue;
+        const unsigned image_mask = simd::bits(in_image);
+        if (!image_mask) continue;
         const F4 rvs = ranges();
+        if (free_row) {  // the voxels in the image are free space
+          directions(rvs, dx, dy, dz, wts);
+          update_lanes(row_voxels, image_mask, tau_v, wts, dx, dy, dz, s.max_weight);
+          count += static_cast<std::size_t>(simd::count(image_mask));
+          continue;
+        }
         const unsigned valid_mask = simd::bits(in_image & (rvs <= max_range_v));
         if (!valid_mask) continue;
         // Clamped into the image (max first: NaN → 0) so every lane's load is safe.
@@ -1179,7 +1389,25 @@ IntegrationStats TsdfMap::integrate(const sim::DepthFrame& frame) {
                    static_cast<int>(std::floor(x.z() / block_size)));
     };
     const BlockSelector selector(s, tiles, p.voxel_size_m);
-    const std::vector<BlockCandidate> blocks = selector.select(block_of(lo), block_of(hi));
+    // The candidate lists are kept per thread between frames, so no memory is allocated for them
+    // per frame once they have grown (fresh pages cost page faults). Local ones when this thread
+    // is already integrating a frame (TBB can run another arena's task inside a wait).
+    thread_local std::vector<std::vector<BlockCandidate>> kept_parts;
+    thread_local std::vector<BlockCandidate> kept_candidates;
+    thread_local bool kept_in_use = false;
+    std::vector<std::vector<BlockCandidate>> local_parts;
+    std::vector<BlockCandidate> local_candidates;
+    const bool keep = !kept_in_use;
+    struct InUse {
+      bool on;
+      ~InUse() {
+        if (on) kept_in_use = false;
+      }
+    } in_use{keep};
+    if (keep) kept_in_use = true;
+    selector.select(block_of(lo), block_of(hi), keep ? kept_parts : local_parts,
+                    keep ? kept_candidates : local_candidates);
+    const std::vector<BlockCandidate>& blocks = keep ? kept_candidates : local_candidates;
 
     // 3. Projective update, parallel over blocks: each voxel belongs to exactly one task.
     //    Blocks not in the map yet are integrated into a spare block of the thread, kept when
@@ -1189,30 +1417,30 @@ IntegrationStats TsdfMap::integrate(const sim::DepthFrame& frame) {
     // The blocks in the map first, in a loop of independent finds (their memory accesses overlap;
     // concurrent finds are safe: the hash map is only read until the serial insert below).
     std::vector<TsdfLayer::BlockT*> existing(blocks.size());
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 256),
-                      [&](const tbb::blocked_range<std::size_t>& range) {
-                        for (std::size_t i = range.begin(); i != range.end(); ++i)
-                          existing[i] = layer_.find_block(blocks[i].index);
-                      });
+    parallel_for_range(tbb::blocked_range<std::size_t>(0, blocks.size(), 256),
+                       [&](const tbb::blocked_range<std::size_t>& range) {
+                         for (std::size_t i = range.begin(); i != range.end(); ++i)
+                           existing[i] = layer_.find_block(blocks[i].index);
+                       });
     tbb::enumerable_thread_specific<std::unique_ptr<TsdfLayer::BlockT>> spares;
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 4),
-                      [&](const tbb::blocked_range<std::size_t>& range) {
-                        auto& spare = spares.local();
-                        for (std::size_t bi = range.begin(); bi != range.end(); ++bi) {
-                          TsdfLayer::BlockT* block = existing[bi];
-                          if (!block) {
-                            if (!spare) spare = std::make_unique<TsdfLayer::BlockT>();
-                            block = spare.get();
-                          }
-                          // The next block's voxels stream in while this one is updated.
-                          const TsdfLayer::BlockT* next =
-                              bi + 1 != range.end() ? existing[bi + 1] : nullptr;
-                          counts[bi] = static_cast<std::uint32_t>(
-                              integrate_block(s, blocks[bi], p.voxel_size_m, *block, next));
-                          // A spare no voxel of which was updated is still pristine: reused.
-                          if (!existing[bi] && counts[bi] > 0) created[bi] = std::move(spare);
-                        }
-                      });
+    parallel_for_range(tbb::blocked_range<std::size_t>(0, blocks.size(), 4),
+                       [&](const tbb::blocked_range<std::size_t>& range) {
+                         auto& spare = spares.local();
+                         for (std::size_t bi = range.begin(); bi != range.end(); ++bi) {
+                           TsdfLayer::BlockT* block = existing[bi];
+                           if (!block) {
+                             if (!spare) spare = std::make_unique<TsdfLayer::BlockT>();
+                             block = spare.get();
+                           }
+                           // The next block's voxels stream in while this one is updated.
+                           const TsdfLayer::BlockT* next =
+                               bi + 1 != range.end() ? existing[bi + 1] : nullptr;
+                           counts[bi] = static_cast<std::uint32_t>(
+                               integrate_block(s, blocks[bi], p.voxel_size_m, *block, next));
+                           // A spare no voxel of which was updated is still pristine: reused.
+                           if (!existing[bi] && counts[bi] > 0) created[bi] = std::move(spare);
+                         }
+                       });
     for (std::size_t i = 0; i < blocks.size(); ++i) {
       if (counts[i] == 0) continue;
       stats.voxels_updated += counts[i];
