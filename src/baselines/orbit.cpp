@@ -203,6 +203,8 @@ BaselineResult plan_orbit(const PlanningInput& in, const BaselineParams& bp) {
   const double clearance = plan_radius_m(p), step = 0.5 * p.voxel_m;
   const double top_z = transit_z_m(in);
   const Vec3d depot = in.recon->plan.depot;
+  // Circles keep what our sweep lines keep on top of that (room to fly them at speed).
+  const double circle_clearance = clearance + 0.5;
   const double free_z = in.area.top_z_m + clearance;  // the operator's stated top
   const Transits transits(*in.esdf, clearance, step, top_z, p.v_max_mps, p.a_max_mps2, free_z);
 
@@ -221,8 +223,8 @@ BaselineResult plan_orbit(const PlanningInput& in, const BaselineParams& bp) {
     // each at the first height where a circle is free on the prior.
     double z_found = -std::numeric_limits<double>::infinity();
     for (double z = z_low; z <= z_high - 2.0 + 1e-9; z += 1.0) {
-      if (auto o = free_orbit(*in.esdf, s.centre, z, r0, r_min, r_max, start, clearance, step,
-                              bp.orbit_leg_m, free_z)) {
+      if (auto o = free_orbit(*in.esdf, s.centre, z, r0, r_min, r_max, start, circle_clearance,
+                              step, bp.orbit_leg_m, free_z)) {
         o->aim = Vec3d(s.centre.x(), s.centre.y(), base + 0.5 * height);
         mine.push_back(*o);
         z_found = z;
@@ -230,8 +232,8 @@ BaselineResult plan_orbit(const PlanningInput& in, const BaselineParams& bp) {
       }
     }
     for (double z = z_high; z >= std::max(z_low, z_found + 2.0) - 1e-9; z -= 1.0) {
-      if (auto o = free_orbit(*in.esdf, s.centre, z, r0, r_min, r_max, start, clearance, step,
-                              bp.orbit_leg_m, free_z)) {
+      if (auto o = free_orbit(*in.esdf, s.centre, z, r0, r_min, r_max, start, circle_clearance,
+                              step, bp.orbit_leg_m, free_z)) {
         o->aim = Vec3d(s.centre.x(), s.centre.y(), s.top_z_m);
         mine.push_back(*o);
         break;
