@@ -161,16 +161,29 @@ std::vector<std::uint8_t> observability(const sim::RayCaster& caster,
       const float spin = static_cast<float>((h >> 11) * (1.0 / 9007199254740992.0) * 2.0 * kPi);
       const Vec3f u = std::cos(spin) * t1 + std::sin(spin) * t2;
       const Vec3f v = n.cross(u);
-      bool seen = false;
+      auto direction = [&](std::size_t k, float side) -> Vec3f {
+        return side * (cone[k].x() * u + cone[k].y() * v + cone[k].z() * n);
+      };
+      auto origin = [&](float side) -> Vec3f { return s.position + side * params.offset_m * n; };
+      // Open sky on the ray within `reach` (with the open-sky range set).
+      const float range = static_cast<float>(params.open_sky_range_m);
+      auto open_within = [&](const Vec3f& o, const Vec3f& d, float reach) {
+        const float step = static_cast<float>(sky->cell());
+        for (float t = 0.5f * step; t < reach; t += step)
+          if (sky->open(o + d * t)) return true;
+        return false;
+      };
+      bool seen = false, near = false;
       for (std::size_t k = 0; k < cone.size() && !seen; ++k) {
         for (const float side : {1.f, -1.f}) {
-          const Vec3f d = side * (cone[k].x() * u + cone[k].y() * v + cone[k].z() * n);
-          const Vec3f o = s.position + side * params.offset_m * n;
+          const Vec3f d = direction(k, side), o = origin(side);
           bool bottom = false;
           const float t_exit = exit_distance(box, o, d, bottom);
           if (bottom) continue;
           if (!caster.occluded(o, d, 0.f, t_exit)) {
             seen = true;
+            // Nothing on this ray up to the box and nothing beyond it: clear for the whole range.
+            near = sky && open_within(o, d, range);
             break;
           }
         }
@@ -178,17 +191,14 @@ std::vector<std::uint8_t> observability(const sim::RayCaster& caster,
       if (seen && sky) {
         // The open air it is seen from must be near: a point of open sky on an unobstructed
         // ray of the cone, within the range.
-        const float range = static_cast<float>(params.open_sky_range_m);
-        const float step = static_cast<float>(sky->cell());
-        bool near = false;
         for (std::size_t k = 0; k < cone.size() && !near; ++k) {
           for (const float side : {1.f, -1.f}) {
-            const Vec3f d = side * (cone[k].x() * u + cone[k].y() * v + cone[k].z() * n);
-            const Vec3f o = s.position + side * params.offset_m * n;
+            const Vec3f d = direction(k, side), o = origin(side);
             const sim::Hit hit = caster.intersect(o, d, 0.f, range);
-            const float reach = hit.hit() ? hit.distance_m : range;
-            for (float t = 0.5f * step; t < reach && !near; t += step) near = sky->open(o + d * t);
-            if (near) break;
+            if (open_within(o, d, hit.hit() ? hit.distance_m : range)) {
+              near = true;
+              break;
+            }
           }
         }
         result[i] = near ? 1 : 2;
