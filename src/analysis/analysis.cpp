@@ -747,6 +747,88 @@ void smooth_normals(const BlockTable& table, std::vector<BlockResult>& results, 
                     });
 }
 
+/// Drops the entries within `open_column_border_m` (Chebyshev, in columns) of the scene's edge.
+/// A column is open when it holds no observed surface or inside voxel and its lowest observed
+/// voxel is free within two voxels of the no-hit floor. Beyond the edge whole areas are open;
+/// at the foot of a facade a strip a column or two wide can look the same (rays that pass low
+/// and end a little further on), so only open columns that fill a 5 × 5 (and ≥ 1.5 m) square
+/// count: the open set's morphological opening. Of the entries near it, those at the floor in a
+/// column seen free there go. Returns the number dropped.
+std::size_t drop_beyond_edge(const Context& c, std::vector<Entry>& entries) {
+  const AnalysisParams& p = c.p;
+  if (!std::isfinite(p.open_floor_z_m) || !(p.open_column_border_m > 0.0) || entries.empty())
+    return 0;
+  const TsdfLayer& layer = c.tsdf.layer();
+  const float vs = static_cast<float>(c.vs);
+  const int r = static_cast<int>(std::ceil(p.open_column_border_m / c.vs - 1e-9));
+  const int q = std::max(2, static_cast<int>(std::ceil(0.75 / c.vs - 1e-9)));  // core half side
+  const int pad = r + 2 * q;
+  Vec3i lo = entries.front().g, hi = lo;
+  for (const Entry& e : entries) {
+    lo = lo.cwiseMin(e.g);
+    hi = hi.cwiseMax(e.g);
+  }
+  int ztop = hi.z();
+  for (const Vec3i& k : c.table->keys) ztop = std::max(ztop, k.z() * kBlockSide + kBlockSide - 1);
+  const int zfloor = layer.voxel_index(Vec3d(0.0, 0.0, p.open_floor_z_m)).z();
+  const int x0 = lo.x() - pad, y0 = lo.y() - pad;
+  const int nx = hi.x() - lo.x() + 2 * pad + 1, ny = hi.y() - lo.y() + 2 * pad + 1;
+  const std::size_t w = static_cast<std::size_t>(nx) + 1;
+  // Summed-area tables over the column grid (x − x0, y − y0), a row and a column of zeros first.
+  std::vector<std::uint32_t> open(w * (ny + 1), 0), core(w * (ny + 1), 0);
+  std::vector<std::uint8_t> floor_free(static_cast<std::size_t>(nx) * ny, 0);
+  tbb::parallel_for(tbb::blocked_range<int>(0, ny, 8), [&](const tbb::blocked_range<int>& rows) {
+    for (int j = rows.begin(); j < rows.end(); ++j)
+      for (int i = 0; i < nx; ++i) {
+        const int x = x0 + i, y = y0 + j;
+        int z = zfloor - 1;
+        const TsdfVoxel* v = nullptr;
+        for (; z <= zfloor + 2; ++z) {
+          v = layer.find_voxel(Vec3i(x, y, z));
+          if (v && v->observed()) break;
+        }
+        if (z > zfloor + 2 || v->distance_m < vs) continue;  // nothing seen, or matter
+        floor_free[static_cast<std::size_t>(j) * nx + i] = 1;
+        bool matter = false;
+        for (++z; z <= ztop && !matter; ++z) {
+          const TsdfVoxel* u = layer.find_voxel(Vec3i(x, y, z));
+          matter = u && u->observed() && u->distance_m < vs;
+        }
+        if (!matter) open[(j + 1) * w + i + 1] = 1;
+      }
+  });
+  const auto integrate = [&](std::vector<std::uint32_t>& t) {
+    for (int j = 1; j <= ny; ++j)
+      for (std::size_t i = 1; i < w; ++i)
+        t[j * w + i] += t[(j - 1) * w + i] + t[j * w + i - 1] - t[(j - 1) * w + i - 1];
+  };
+  // Window sum of columns [i − h, i + h] × [j − h, j + h] (grid coordinates, window inside).
+  const auto window = [&](const std::vector<std::uint32_t>& t, int i, int j, int h) {
+    const std::size_t i0 = i - h, j0 = j - h, i1 = i + h + 1, j1 = j + h + 1;
+    return t[j1 * w + i1] + t[j0 * w + i0] - t[j0 * w + i1] - t[j1 * w + i0];
+  };
+  integrate(open);
+  const std::uint32_t full = static_cast<std::uint32_t>((2 * q + 1) * (2 * q + 1));
+  for (int j = q; j < ny - q; ++j)
+    for (int i = q; i < nx - q; ++i)
+      core[(j + 1) * w + i + 1] = window(open, i, j, q) == full ? 1 : 0;
+  integrate(core);
+  // Within r of the opening (the union of the cores' squares) is within r + q of a core. What
+  // goes there is the carving's own floor: voxels within 1.5 voxels of it, in columns seen free
+  // at the floor. Below the floor no ray carved, so along the open area's border the map shows
+  // a band of "accessible unobserved" voxels that no surface explains. Higher voxels stay (the
+  // underside of a shell whose rim stands above the floor, a wall facing the open side), as do
+  // the floor voxels of columns whose ground was seen.
+  const int zmax = layer.voxel_index(Vec3d(0.0, 0.0, p.open_floor_z_m + 1.5 * c.vs)).z();
+  const std::size_t before = entries.size();
+  std::erase_if(entries, [&](const Entry& e) {
+    const int i = e.g.x() - x0, j = e.g.y() - y0;
+    return e.g.z() <= zmax && floor_free[static_cast<std::size_t>(j) * nx + i] &&
+           window(core, i, j, r + q) > 0;
+  });
+  return before - entries.size();
+}
+
 }  // namespace
 
 Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const AnalysisParams& params) {
@@ -818,6 +900,7 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
                     });
   results.clear();
   add_orphans(c, orphans, entries);
+  a.beyond_edge = drop_beyond_edge(c, entries);
   tbb::parallel_sort(entries.begin(), entries.end(),
                      [](const Entry& x, const Entry& y) { return index_less(x.g, y.g); });
   const std::size_t n = entries.size();

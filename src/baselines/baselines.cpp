@@ -2,6 +2,7 @@
 // assembly of a baseline's result.
 #include <sweepmap/baselines/baselines.hpp>
 #include <sweepmap/core/error.hpp>
+#include <sweepmap/pipeline/mission.hpp>
 
 #include "common.hpp"
 
@@ -183,13 +184,7 @@ BaselineResult plan_baseline(const std::string& method, const PlanningInput& in,
 namespace sweepmap::baselines {
 
 analysis::AnalysisParams analysis_params(const PipelineParams& p, const recon::Area& area) {
-  analysis::AnalysisParams ap;
-  ap.theta_t_deg = p.theta_t_deg;
-  ap.range_m = detail::range_m(p);
-  const double border = std::max(2.0, 4.0 * p.voxel_m);
-  ap.region.min = Vec3d(area.min_xy.x() + border, area.min_xy.y() + border, area.ground_z_m - 1.0);
-  ap.region.max = Vec3d(area.max_xy.x() - border, area.max_xy.y() - border, area.top_z_m + 1.0);
-  return ap;
+  return analysis_params_for(p, area);
 }
 
 }  // namespace sweepmap::baselines

@@ -211,25 +211,13 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
                  const map::Esdf& plan_field, const recon::Area& area, bool quiet) {
   Round r;
   const sim::CameraIntrinsics camera = camera_of(p);
-  const double range_m = p.gsd_m * camera.fx();
   // The prior is coarse: a corner or a thin edge can lie up to about a voxel closer than its
   // distance field says. Planning keeps this much more than the safety radius, so that the
   // flown clearance to the true scene stays at least the safety radius.
   const double plan_radius = plan_radius_m(p);
   // ---- Analysis, clustering, sweeps: on the map alone.
   auto t0 = Clock::now();
-  analysis::AnalysisParams ap;
-  ap.theta_t_deg = p.theta_t_deg;
-  ap.range_m = range_m;
-  // The area of interest, less a border: the mesh's cut-off edges (where the ground simply
-  // ends) are not surfaces anyone asked to see.
-  {
-    const double border = std::max(2.0, 4.0 * p.voxel_m);
-    ap.region.min =
-        Vec3d(area.min_xy.x() + border, area.min_xy.y() + border, area.ground_z_m - 1.0);
-    ap.region.max = Vec3d(area.max_xy.x() - border, area.max_xy.y() - border, area.top_z_m + 1.0);
-  }
-  r.analysis = analysis::analyse(recon.map, esdf, ap);
+  r.analysis = analysis::analyse(recon.map, esdf, analysis_params_for(p, area));
   r.targets = analysis::targets_of(r.analysis);
   r.stage_seconds["analysis"] = since(t0);
   say(quiet, "[analysis] %.0f targets of %.0f surface voxels\n",
@@ -446,6 +434,19 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
 }
 
 }  // namespace
+
+analysis::AnalysisParams analysis_params_for(const PipelineParams& p, const recon::Area& area) {
+  analysis::AnalysisParams ap;
+  ap.theta_t_deg = p.theta_t_deg;
+  ap.range_m = p.gsd_m * camera_of(p).fx();
+  const double border = std::max(2.0, 4.0 * p.voxel_m);
+  ap.region.min = Vec3d(area.min_xy.x() + border, area.min_xy.y() + border, area.ground_z_m - 1.0);
+  ap.region.max = Vec3d(area.max_xy.x() - border, area.max_xy.y() - border, area.top_z_m + 1.0);
+  // The recon's rays that hit nothing carve down to the area's ground height.
+  ap.open_floor_z_m = area.ground_z_m;
+  ap.open_column_border_m = border;
+  return ap;
+}
 
 recon::Area mission_area(const scene::TriangleMesh& mesh) {
   const scene::SceneStats stats = scene::compute_stats(mesh);

@@ -10,6 +10,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <tuple>
 #include <utility>
 
 namespace sweepmap::analysis {
@@ -159,6 +160,55 @@ TEST(Analysis, BridgeDeckUndersideIsAccessibleUnobserved) {
   const auto [n, out] =
       out_from_under(a, box({-15, -2.5, 7.0}, {15, 2.5, 8.0}), {0, 0, 7.5}, Vec3d::UnitY());
   EXPECT_GT(out, 0.8 * n) << out << " of " << n;
+}
+
+TEST(Analysis, TargetsWhereTheGroundEndsAreIgnored) {
+  // An L of ground (the quadrant x, y > 0 has none: a terrain cut off inside the area, as
+  // survey meshes are) with a block on it, and a slab 3 m up reaching out over the edge. The
+  // recon's rays that miss carve the quadrant free down to the floor and no further, so along
+  // the quadrant the voxels under the floor show as accessible unobserved targets.
+  scene::TriangleMesh mesh;
+  scene::add_ground(mesh, {-30, -30, 0}, {30, 0, 0});
+  scene::add_ground(mesh, {-30, 0, 0}, {0, 30, 0});
+  scene::add_box(mesh, {-20, -20, 0}, {-10, -12, 6});
+  scene::add_box(mesh, {-3, 10, 3}, {4, 16, 3.5});
+  const test::Prior prior = test::recon_prior(mesh, 0.3, 1);
+  const auto to_quadrant = [](const Vec3d& q) {
+    return Vec2d(std::max(0.0, -q.x()), std::max(0.0, -q.y())).norm();
+  };
+  const auto count = [&](const Analysis& a, double within_m) {
+    int edge = 0, block = 0, slab = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      if (!a.is_target(i)) continue;
+      const Vec3d& q = a.positions[i];
+      const bool under_slab = q.x() > -3.5 && q.x() < 4.5 && q.y() > 9.5 && q.y() < 16.5;
+      // (Within 3 m of the slab the columns over the void are not open: it stands above them.)
+      const bool near_slab = q.x() > -6 && q.x() < 7 && q.y() > 7 && q.y() < 19;
+      edge +=
+          to_quadrant(q) < within_m && std::abs(q.x()) < 28 && std::abs(q.y()) < 28 && !near_slab;
+      block += q.x() > -22 && q.x() < -8 && q.y() > -22 && q.y() < -10;
+      slab += under_slab && q.z() > 2.0 && q.z() < 3.2;
+    }
+    return std::tuple{edge, block, slab};
+  };
+  AnalysisParams p;
+  p.range_m = prior.range_m;
+  const Analysis off = analyse(*prior.tsdf, *prior.esdf, p);
+  p.open_floor_z_m = 0.0;
+  p.open_column_border_m = 2.0;
+  const Analysis on = analyse(*prior.tsdf, *prior.esdf, p);
+  const auto [edge_off, block_off, slab_off] = count(off, 1.5);
+  const auto [edge_on, block_on, slab_on] = count(on, 1.5);
+  EXPECT_GT(edge_off, 40) << "the cut edge should show targets without the rule";
+  EXPECT_EQ(edge_on, 0);
+  EXPECT_GT(on.beyond_edge, static_cast<std::size_t>(edge_off));
+  // The block's facades, 10 m from the edge, keep every target; so does the slab's underside,
+  // over the ground and over the void alike (it stands above the floor).
+  EXPECT_GT(block_off, 200);
+  EXPECT_EQ(block_on, block_off);
+  EXPECT_GT(slab_off, 100);
+  EXPECT_EQ(slab_on, slab_off);
+  EXPECT_EQ(on.size() + on.beyond_edge, off.size());
 }
 
 TEST(Analysis, RejectsBadParameters) {

@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <limits>
 #include <optional>
 #include <vector>
 
@@ -72,6 +73,18 @@ struct AnalysisParams {
   int unobserved_surface_gap_voxels = 4;
   /// Optional region of interest (map frame): targets outside it are ignored. Empty: all.
   Aabb region;
+  /// Where the scene's ground ends inside the region (a terrain cut off along a coastline or a
+  /// survey boundary). The recon's rays that hit nothing carve down to a floor (ReconRunParams::
+  /// carve_no_hit_to_ground: the area's ground height) and no further, so along the border of
+  /// the open area (columns seen free down to that floor, with no surface) the voxels just under
+  /// the floor look accessible and unobserved although no surface explains them. Voxels within
+  /// 1.5 voxels of the floor, in columns seen free at the floor and within `open_column_border_m`
+  /// of the open area (its morphological opening, so a strip at a facade's foot does not count),
+  /// are ignored like those outside the region. Anything higher stays: the underside of a shell
+  /// whose rim stands above the floor, a wall facing the open side. −∞ (default) or a border ≤ 0:
+  /// off.
+  double open_floor_z_m = -std::numeric_limits<double>::infinity();
+  double open_column_border_m = 0.0;
   bool keep_well_observed = true;  ///< also list the well-observed surface voxels in the output
 };
 
@@ -85,9 +98,10 @@ struct Analysis {
   std::vector<VoxelKind> kinds;
 
   std::size_t surface = 0, well_observed = 0, poorly_observed = 0, unobserved = 0;
-  std::size_t free = 0;       ///< free voxels (4.3)
-  std::size_t no_normal = 0;  ///< surface voxels dropped: no ESDF normal
-  double seconds = 0.0;       ///< wall time of analyse()
+  std::size_t free = 0;         ///< free voxels (4.3)
+  std::size_t no_normal = 0;    ///< surface voxels dropped: no ESDF normal
+  std::size_t beyond_edge = 0;  ///< floor voxels ignored along the open area (open_floor_z_m)
+  double seconds = 0.0;         ///< wall time of analyse()
 
   std::size_t size() const { return positions.size(); }
   std::size_t targets() const { return poorly_observed + unobserved; }

@@ -51,8 +51,8 @@ struct PlanningInput {
   const analysis::Analysis* analysis = nullptr;
 };
 
-/// The analysis parameters Mission uses: θ_t, R, and the area less a border (the mesh's cut-off
-/// edges are not surfaces anyone asked to see).
+/// The analysis parameters Mission uses (analysis_params_for in pipeline/mission.hpp): θ_t, R,
+/// the area less a border and the same border where the scene's ground ends inside the area.
 analysis::AnalysisParams analysis_params(const PipelineParams& params, const recon::Area& area);
 
 /// Parameters of the baselines. Zero means "derived", as documented per field.

@@ -84,6 +84,12 @@ PipelineParams resolve_params(PipelineParams params, double extent_m);
 /// (mesh-local frame) — what Mission::run flies its recon over.
 recon::Area mission_area(const scene::TriangleMesh& mesh);
 
+/// The analysis parameters planning uses (ours and the baselines): θ_t, R, the area less a
+/// border (the mesh's cut-off edges, where the ground simply ends, are not surfaces anyone asked
+/// to see), and the same border around the columns the recon saw free down to the ground, where
+/// the scene's ground ends inside the area (AnalysisParams::open_floor_z_m).
+analysis::AnalysisParams analysis_params_for(const PipelineParams& params, const recon::Area& area);
+
 /// The parameters planning uses on `run`'s prior: when descent layers were flown, the planning
 /// margin's floor is raised to recon_descent_inflation_min_m (see there).
 PipelineParams params_for_prior(PipelineParams params, const recon::ReconRun& run);
