@@ -193,6 +193,57 @@ std::vector<sweep::Sweep> gap_views(const PipelineParams& p, const TaskCoverage&
   return out;
 }
 
+/// Leaves out redundant sweeps (PipelineParams::prune_unique_fraction): while some sweep sees
+/// (on the prior) less than `fraction` of its seen target weight that no other kept sweep sees,
+/// the one with the least such weight per second of flight (its time plus `overhead_s`) goes.
+/// A sweep the prior credits with nothing is kept: the model cannot judge it.
+void prune_redundant(const TaskCoverage& m, std::vector<sweep::Sweep>& sweeps,
+                     const std::function<double(const sweep::Sweep&)>& speed_of, double fraction,
+                     double overhead_s) {
+  const std::size_t n = sweeps.size();
+  std::vector<std::vector<std::uint32_t>> sees(n);
+  std::vector<double> total(n, 0.0), cost(n, 0.0);
+  std::vector<int> count(m.groups.size(), 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    std::vector<sim::CameraPose> poses;
+    const double speed = speed_of(sweeps[i]);
+    m.add_poses(sweeps[i], speed, poses);
+    std::vector<std::uint8_t> seen;
+    sweep::mark_seen(poses, m.groups, m.vp, m.sight, seen);
+    for (std::size_t g = 0; g < seen.size(); ++g) {
+      if (!seen[g]) continue;
+      sees[i].push_back(static_cast<std::uint32_t>(g));
+      total[i] += m.groups[g].weight;
+      ++count[g];
+    }
+    cost[i] = sweeps[i].length_m() / speed + overhead_s;
+  }
+  std::vector<std::uint8_t> kept(n, 1);
+  for (;;) {
+    int worst = -1;
+    double worst_rate = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!kept[i] || total[i] <= 0.0) continue;
+      double unique = 0.0;
+      for (const auto g : sees[i])
+        if (count[g] == 1) unique += m.groups[g].weight;
+      if (unique >= fraction * total[i]) continue;
+      const double rate = unique / cost[i];
+      if (rate < worst_rate) {
+        worst_rate = rate;
+        worst = static_cast<int>(i);
+      }
+    }
+    if (worst < 0) break;
+    kept[worst] = 0;
+    for (const auto g : sees[worst]) --count[g];
+  }
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (kept[i]) sweeps[k++] = sweeps[i];
+  sweeps.resize(k);
+}
+
 /// One planning round on the current map: analysis → clusters → sweeps → VRP → trajectories.
 struct Round {
   analysis::Analysis analysis;
@@ -295,13 +346,25 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
     return kept;
   };
   r.sweeps.sweeps = fit_ends(std::move(r.sweeps.sweeps));
+  std::optional<TaskCoverage> model;
+  if (p.gap_views || p.prune_unique_fraction > 0.0)
+    model = task_coverage(p, recon, field, area, r.targets, sp.safety_radius_m);
+  if (p.prune_unique_fraction > 0.0) {
+    t0 = Clock::now();
+    const std::size_t before = r.sweeps.sweeps.size();
+    prune_redundant(*model, r.sweeps.sweeps, speed_of, p.prune_unique_fraction,
+                    p.vrp_dynamics ? 2.0 * p.v_max_mps / p.a_max_mps2 : 0.0);
+    say(quiet, "[sweeps] %.0f redundant sweeps left out\n",
+        static_cast<double>(before - r.sweeps.sweeps.size()));
+    r.stage_seconds["prune"] = since(t0);
+  }
   if (p.gap_views) {
     t0 = Clock::now();
-    const TaskCoverage model = task_coverage(p, recon, field, area, r.targets, sp.safety_radius_m);
+    const TaskCoverage& model_ref = *model;
     int next_id = 0;
     for (const auto& s : r.sweeps.sweeps) next_id = std::max(next_id, s.id + 1);
     const auto views = fit_ends(
-        gap_views(p, model, field, r.sweeps.sweeps, speed_of, sp.safety_radius_m, next_id));
+        gap_views(p, model_ref, field, r.sweeps.sweeps, speed_of, sp.safety_radius_m, next_id));
     r.sweeps.sweeps.insert(r.sweeps.sweeps.end(), views.begin(), views.end());
     say(quiet, "[gap views] %.0f views for targets no sweep sees\n",
         static_cast<double>(views.size()));

@@ -64,6 +64,7 @@ const std::vector<Field>& fields() {
       {"plan.inflation_min_m", &P::plan_inflation_min_m, 0, 20},
       {"plan.gap_views", &P::gap_views},
       {"plan.gap_view_min_gain", &P::gap_view_min_gain, 0, 1},
+      {"plan.prune_unique_fraction", &P::prune_unique_fraction, 0, 1},
       {"vrp.iterations", &P::vrp_iterations, 1, 1e9},
       {"vrp.dynamics", &P::vrp_dynamics},
       {"vrp.time_limit_s", &P::vrp_time_limit_s, 0.0, 3600},

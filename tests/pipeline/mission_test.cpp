@@ -170,6 +170,31 @@ TEST(Mission, GapViewsAddCoverageSafely) {
   EXPECT_GT(with.stage_seconds.at("gap_views"), 0.0);
 }
 
+// Redundant sweeps: those whose photos would add little that no other sweep sees (on the prior)
+// are not flown; the mission gets shorter for little coverage, and stays safe.
+TEST(Mission, RedundantSweepsAreLeftOut) {
+  const auto scene = scene::load_scene(test::data_dir() / "scenes" / "bunker.obj");
+  PipelineParams all = quick();
+  all.prune_unique_fraction = 0.0;
+  PipelineParams pruned = quick();
+  pruned.prune_unique_fraction = 0.25;
+  const MissionResult a = Mission(all, true).run(scene.mesh);
+  const MissionResult b = Mission(pruned, true).run(scene.mesh);
+  const auto swept = [](const MissionResult& r) {
+    int n = 0;
+    for (const auto& s : r.sweeps.sweeps) n += s.gap_view() ? 0 : 1;
+    return n;
+  };
+  EXPECT_LT(swept(b), swept(a));
+  EXPECT_LT(b.mission_time_s, a.mission_time_s);
+  EXPECT_GT(b.scores.coverage, a.scores.coverage - 0.015)
+      << b.scores.coverage << " vs " << a.scores.coverage;
+  EXPECT_EQ(b.scores.collisions, 0);
+  EXPECT_EQ(b.scores.safety_violations, 0);
+  EXPECT_EQ(a.stage_seconds.count("prune"), 0u);
+  EXPECT_EQ(b.stage_seconds.count("prune"), 1u);
+}
+
 // The castle: the recon flies 112 m above its lowest ground. Depth from beyond 2 R is too wrong
 // to plan near (with a 100 m range the drones flew into the scene: 5 collisions, 1295 samples
 // inside the safety radius), so it stays out of the prior and every flight keeps the radius.

@@ -75,6 +75,12 @@ struct PipelineParams {
   /// 4 drones; 0.0007 reaches 90.4 %, and the bundled city 94.2 % for 39 % more flight).
   bool gap_views = true;
   double gap_view_min_gain = 0.0007;
+  /// Redundant sweeps: a sweep whose photos would see (on the prior, as the gap views reckon)
+  /// less than this share of its seen targets that no other kept sweep sees is not flown; the
+  /// least useful per second goes first, and the gap views then cover what is left. 0: every
+  /// sweep. 0.25, 4 drones: bundled city 871 → 791 s (95.3 → 95.0 %), bunker 134 → 124 s,
+  /// cpr 385 → 377 s, Delft 1927 → 1894 s (coverage within 0.3 point).
+  double prune_unique_fraction = 0.25;
   // Global planner
   std::int64_t vrp_iterations = 3000;  ///< search rounds (deterministic for the seed)
   /// Transit costs also pay for changing velocity between sweeps (vrp::TransitDynamics).
