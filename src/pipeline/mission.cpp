@@ -197,9 +197,10 @@ std::vector<sweep::Sweep> gap_views(const PipelineParams& p, const TaskCoverage&
 /// (on the prior) less than `fraction` of its seen target weight that no other kept sweep sees,
 /// the one with the least such weight per second of flight (its time plus `overhead_s`) goes.
 /// A sweep the prior credits with nothing is kept: the model cannot judge it.
-void prune_redundant(const TaskCoverage& m, std::vector<sweep::Sweep>& sweeps,
-                     const std::function<double(const sweep::Sweep&)>& speed_of, double fraction,
-                     double overhead_s) {
+std::vector<sweep::Sweep> prune_redundant(
+    const TaskCoverage& m, std::vector<sweep::Sweep>& sweeps,
+    const std::function<double(const sweep::Sweep&)>& speed_of, double fraction,
+    double overhead_s) {
   const std::size_t n = sweeps.size();
   std::vector<std::vector<std::uint32_t>> sees(n);
   std::vector<double> total(n, 0.0), cost(n, 0.0);
@@ -238,10 +239,10 @@ void prune_redundant(const TaskCoverage& m, std::vector<sweep::Sweep>& sweeps,
     kept[worst] = 0;
     for (const auto g : sees[worst]) --count[g];
   }
-  std::size_t k = 0;
-  for (std::size_t i = 0; i < n; ++i)
-    if (kept[i]) sweeps[k++] = sweeps[i];
-  sweeps.resize(k);
+  std::vector<sweep::Sweep> out, left_out;
+  for (std::size_t i = 0; i < n; ++i) (kept[i] ? out : left_out).push_back(sweeps[i]);
+  sweeps = std::move(out);
+  return left_out;
 }
 
 /// One planning round on the current map: analysis → clusters → sweeps → VRP → trajectories.
@@ -351,11 +352,12 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
     model = task_coverage(p, recon, field, area, r.targets, sp.safety_radius_m);
   if (p.prune_unique_fraction > 0.0) {
     t0 = Clock::now();
-    const std::size_t before = r.sweeps.sweeps.size();
-    prune_redundant(*model, r.sweeps.sweeps, speed_of, p.prune_unique_fraction,
-                    p.vrp_dynamics ? 2.0 * p.v_max_mps / p.a_max_mps2 : 0.0);
-    say(quiet, "[sweeps] %.0f redundant sweeps left out\n",
-        static_cast<double>(before - r.sweeps.sweeps.size()));
+    const auto left_out =
+        prune_redundant(*model, r.sweeps.sweeps, speed_of, p.prune_unique_fraction,
+                        p.vrp_dynamics ? 2.0 * p.v_max_mps / p.a_max_mps2 : 0.0);
+    for (const auto& s : left_out)
+      r.sweeps.unplaced.push_back({s.cluster, s.pass, "redundant: other sweeps see most of it"});
+    say(quiet, "[sweeps] %.0f redundant sweeps left out\n", static_cast<double>(left_out.size()));
     r.stage_seconds["prune"] = since(t0);
   }
   if (p.gap_views) {

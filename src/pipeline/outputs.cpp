@@ -142,6 +142,7 @@ Json report_json(const MissionResult& r) {
   j["counts"] = {{"voxels", ms.voxels_observed},
                  {"surface_voxels", ms.surface_voxels},
                  {"targets", r.targets.size()},
+                 {"voxels_beyond_edge", r.analysis.beyond_edge},
                  {"clusters", r.clustering.clusters.size()},
                  {"clusters_dropped", r.clustering.dropped},
                  {"sweeps", r.sweeps.sweeps.size()},
@@ -216,7 +217,8 @@ std::string report_md(const MissionResult& r, const std::string& scene_name) {
   md << "\n## Counts\n\n";
   md << "- targets " << r.targets.size() << " (surface voxels " << r.analysis.surface
      << ", poorly observed " << r.analysis.poorly_observed << ", unobserved "
-     << r.analysis.unobserved << ")\n";
+     << r.analysis.unobserved << "; " << r.analysis.beyond_edge
+     << " voxels at the carving's floor along the open area ignored)\n";
   md << "- clusters " << r.clustering.clusters.size() << " (merged " << r.clustering.merged
      << ", dropped " << r.clustering.dropped << ")\n";
   md << "- sweeps " << r.sweeps.sweeps.size() << " (unplaced " << r.sweeps.unplaced.size() << ")\n";

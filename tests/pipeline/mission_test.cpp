@@ -186,6 +186,9 @@ TEST(Mission, RedundantSweepsAreLeftOut) {
     return n;
   };
   EXPECT_LT(swept(b), swept(a));
+  int redundant = 0;
+  for (const auto& u : b.sweeps.unplaced) redundant += u.reason.rfind("redundant", 0) == 0;
+  EXPECT_EQ(redundant, swept(a) - swept(b));
   EXPECT_LT(b.mission_time_s, a.mission_time_s);
   EXPECT_GT(b.scores.coverage, a.scores.coverage - 0.015)
       << b.scores.coverage << " vs " << a.scores.coverage;
