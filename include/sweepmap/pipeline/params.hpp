@@ -79,7 +79,8 @@ struct PipelineParams {
   /// less than this share of its seen targets that no other kept sweep sees is not flown; the
   /// least useful per second goes first, and the gap views then cover what is left. 0: every
   /// sweep. 0.25, 4 drones: bundled city 871 → 791 s (95.3 → 95.0 %), bunker 134 → 124 s,
-  /// cpr 385 → 377 s, Delft 1927 → 1894 s (coverage within 0.3 point).
+  /// cpr 385 → 377 s, Delft 1927 → 1894 s (coverage within 0.3 point), castle 3689 → 3198 s
+  /// (82.5 → 81.6 %); 0.5 took more time to reach nbv's coverage on bunker and cpr.
   double prune_unique_fraction = 0.25;
   // Global planner
   std::int64_t vrp_iterations = 3000;  ///< search rounds (deterministic for the seed)
