@@ -2,7 +2,6 @@
 // assembly of a baseline's result.
 #include <sweepmap/baselines/baselines.hpp>
 #include <sweepmap/core/error.hpp>
-#include <sweepmap/pipeline/mission.hpp>
 
 #include "common.hpp"
 
@@ -177,14 +176,6 @@ BaselineResult plan_baseline(const std::string& method, const PlanningInput& in,
   if (method == "nbv") return plan_nbv(in, bp);
   throw InputError("--methods: unknown method '" + method +
                    "' (use ours, recon, oblique, orbit or nbv)");
-}
-
-}  // namespace sweepmap::baselines
-
-namespace sweepmap::baselines {
-
-analysis::AnalysisParams analysis_params(const PipelineParams& p, const recon::Area& area) {
-  return analysis_params_for(p, area);
 }
 
 }  // namespace sweepmap::baselines

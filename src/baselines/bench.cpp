@@ -143,7 +143,7 @@ std::vector<BenchRow> bench_scene(const std::string& scene_name, const scene::Tr
         std::find(o.methods.begin(), o.methods.end(), "nbv") != o.methods.end();
     if (need_analysis && !shared_analysis) {
       const auto t0 = Clock::now();
-      analysis_storage = analysis::analyse(recon->map, *esdf, analysis_params(p, area));
+      analysis_storage = analysis::analyse(recon->map, *esdf, analysis_params_for(p, area));
       shared_analysis = &analysis_storage;
       analysis_s = since(t0);
     }

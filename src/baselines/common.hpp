@@ -1,6 +1,7 @@
 #pragma once
 // Shared by the baseline planners: checks of the input and the assembly of a result.
 #include <sweepmap/baselines/baselines.hpp>
+#include <sweepmap/pipeline/mission.hpp>
 
 #include "flight_builder.hpp"
 
@@ -38,7 +39,7 @@ namespace sweepmap::baselines::detail {
 /// The analysis of the input, or a fresh one when the input has none (stored in `storage`).
 inline const analysis::Analysis& analysis_of(const PlanningInput& in, analysis::Analysis& storage) {
   if (in.analysis) return *in.analysis;
-  storage = analysis::analyse(in.recon->map, *in.esdf, analysis_params(in.params, in.area));
+  storage = analysis::analyse(in.recon->map, *in.esdf, analysis_params_for(in.params, in.area));
   return storage;
 }
 

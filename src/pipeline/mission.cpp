@@ -97,6 +97,15 @@ struct TaskCoverage {
       out.push_back(pose);
     }
   }
+
+  /// Which groups the photos of `s` (at `speed_mps`) would see: a flag per group.
+  std::vector<std::uint8_t> seen_by(const sweep::Sweep& s, double speed_mps) const {
+    std::vector<sim::CameraPose> poses;
+    add_poses(s, speed_mps, poses);
+    std::vector<std::uint8_t> seen;
+    sweep::mark_seen(poses, groups, vp, sight, seen);
+    return seen;
+  }
 };
 
 TaskCoverage task_coverage(const PipelineParams& p, const recon::ReconRun& recon,
@@ -123,21 +132,16 @@ TaskCoverage task_coverage(const PipelineParams& p, const recon::ReconRun& recon
 }
 
 /// Gap views (PipelineParams::gap_views): the target groups that no sweep's photos would see on
-/// the prior get single views by greedy set cover, each flown as a short slow pass (2 m in two
-/// photo periods, so the time-triggered camera shoots there). `speed_of` gives a sweep's speed.
+/// the prior (`seen`: a flag per group of `m`) get single views by greedy set cover, each flown as
+/// a short slow pass (2 m in two photo periods, so the time-triggered camera shoots there).
 std::vector<sweep::Sweep> gap_views(const PipelineParams& p, const TaskCoverage& m,
                                     const map::DistanceField& field,
-                                    const std::vector<sweep::Sweep>& sweeps,
-                                    const std::function<double(const sweep::Sweep&)>& speed_of,
-                                    double clearance, int first_id) {
+                                    const std::vector<std::uint8_t>& seen, double clearance,
+                                    int first_id) {
   const auto& groups = m.groups;
   const auto& vp = m.vp;
   const auto& sight = m.sight;
   if (groups.empty()) return {};
-  std::vector<sim::CameraPose> poses;
-  for (const auto& s : sweeps) m.add_poses(s, speed_of(s), poses);
-  std::vector<std::uint8_t> seen;
-  sweep::mark_seen(poses, groups, vp, sight, seen);
   std::vector<std::uint8_t> unseen(groups.size());
   for (std::size_t i = 0; i < groups.size(); ++i) unseen[i] = seen[i] ? 0 : 1;
 
@@ -193,31 +197,38 @@ std::vector<sweep::Sweep> gap_views(const PipelineParams& p, const TaskCoverage&
   return out;
 }
 
+/// Which groups of `m` the photos of `sweeps` would see, per sweep (indices, ascending).
+std::vector<std::vector<std::uint32_t>> seen_lists(
+    const TaskCoverage& m, const std::vector<sweep::Sweep>& sweeps,
+    const std::function<double(const sweep::Sweep&)>& speed_of) {
+  std::vector<std::vector<std::uint32_t>> out(sweeps.size());
+  for (std::size_t i = 0; i < sweeps.size(); ++i) {
+    const std::vector<std::uint8_t> seen = m.seen_by(sweeps[i], speed_of(sweeps[i]));
+    for (std::size_t g = 0; g < seen.size(); ++g)
+      if (seen[g]) out[i].push_back(static_cast<std::uint32_t>(g));
+  }
+  return out;
+}
+
 /// Leaves out redundant sweeps (PipelineParams::prune_unique_fraction): while some sweep sees
-/// (on the prior) less than `fraction` of its seen target weight that no other kept sweep sees,
-/// the one with the least such weight per second of flight (its time plus `overhead_s`) goes.
-/// A sweep the prior credits with nothing is kept: the model cannot judge it.
+/// (on the prior; `sees`: seen_lists of `sweeps`) less than `fraction` of its seen target weight
+/// that no other kept sweep sees, the one with the least such weight per second of flight (its
+/// time plus `overhead_s`) goes. A sweep the prior credits with nothing is kept: the model cannot
+/// judge it. Returns the sweeps left out; `sweeps` and `sees` keep the others.
 std::vector<sweep::Sweep> prune_redundant(
     const TaskCoverage& m, std::vector<sweep::Sweep>& sweeps,
+    std::vector<std::vector<std::uint32_t>>& sees,
     const std::function<double(const sweep::Sweep&)>& speed_of, double fraction,
     double overhead_s) {
   const std::size_t n = sweeps.size();
-  std::vector<std::vector<std::uint32_t>> sees(n);
   std::vector<double> total(n, 0.0), cost(n, 0.0);
   std::vector<int> count(m.groups.size(), 0);
   for (std::size_t i = 0; i < n; ++i) {
-    std::vector<sim::CameraPose> poses;
-    const double speed = speed_of(sweeps[i]);
-    m.add_poses(sweeps[i], speed, poses);
-    std::vector<std::uint8_t> seen;
-    sweep::mark_seen(poses, m.groups, m.vp, m.sight, seen);
-    for (std::size_t g = 0; g < seen.size(); ++g) {
-      if (!seen[g]) continue;
-      sees[i].push_back(static_cast<std::uint32_t>(g));
+    for (const auto g : sees[i]) {
       total[i] += m.groups[g].weight;
       ++count[g];
     }
-    cost[i] = sweeps[i].length_m() / speed + overhead_s;
+    cost[i] = sweeps[i].length_m() / speed_of(sweeps[i]) + overhead_s;
   }
   std::vector<std::uint8_t> kept(n, 1);
   for (;;) {
@@ -240,8 +251,17 @@ std::vector<sweep::Sweep> prune_redundant(
     for (const auto g : sees[worst]) --count[g];
   }
   std::vector<sweep::Sweep> out, left_out;
-  for (std::size_t i = 0; i < n; ++i) (kept[i] ? out : left_out).push_back(sweeps[i]);
+  std::vector<std::vector<std::uint32_t>> out_sees;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!kept[i]) {
+      left_out.push_back(sweeps[i]);
+      continue;
+    }
+    out.push_back(sweeps[i]);
+    out_sees.push_back(std::move(sees[i]));
+  }
   sweeps = std::move(out);
+  sees = std::move(out_sees);
   return left_out;
 }
 
@@ -347,13 +367,16 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
     return kept;
   };
   r.sweeps.sweeps = fit_ends(std::move(r.sweeps.sweeps));
+  // What each sweep's photos would see on the prior: the pruning and the gap views both use it.
   std::optional<TaskCoverage> model;
+  std::vector<std::vector<std::uint32_t>> sees;
   if (p.gap_views || p.prune_unique_fraction > 0.0)
     model = task_coverage(p, recon, field, area, r.targets, sp.safety_radius_m);
   if (p.prune_unique_fraction > 0.0) {
     t0 = Clock::now();
+    sees = seen_lists(*model, r.sweeps.sweeps, speed_of);
     const auto left_out =
-        prune_redundant(*model, r.sweeps.sweeps, speed_of, p.prune_unique_fraction,
+        prune_redundant(*model, r.sweeps.sweeps, sees, speed_of, p.prune_unique_fraction,
                         p.vrp_dynamics ? 2.0 * p.v_max_mps / p.a_max_mps2 : 0.0);
     for (const auto& s : left_out)
       r.sweeps.unplaced.push_back({s.cluster, s.pass, "redundant: other sweeps see most of it"});
@@ -362,11 +385,13 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   }
   if (p.gap_views) {
     t0 = Clock::now();
-    const TaskCoverage& model_ref = *model;
+    if (p.prune_unique_fraction <= 0.0) sees = seen_lists(*model, r.sweeps.sweeps, speed_of);
+    std::vector<std::uint8_t> seen(model->groups.size(), 0);
+    for (const auto& list : sees)
+      for (const auto g : list) seen[g] = 1;
     int next_id = 0;
     for (const auto& s : r.sweeps.sweeps) next_id = std::max(next_id, s.id + 1);
-    const auto views = fit_ends(
-        gap_views(p, model_ref, field, r.sweeps.sweeps, speed_of, sp.safety_radius_m, next_id));
+    const auto views = fit_ends(gap_views(p, *model, field, seen, sp.safety_radius_m, next_id));
     r.sweeps.sweeps.insert(r.sweeps.sweeps.end(), views.begin(), views.end());
     say(quiet, "[gap views] %.0f views for targets no sweep sees\n",
         static_cast<double>(views.size()));

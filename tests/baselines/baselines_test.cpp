@@ -40,7 +40,7 @@ struct World {
     area = mission_area(mesh);
     recon = recon::run_recon(caster, area, params.drones, recon_run_params(params, mesh));
     esdf = std::make_unique<map::Esdf>(recon.map);
-    analysis = analysis::analyse(recon.map, *esdf, baselines::analysis_params(params, area));
+    analysis = analysis::analyse(recon.map, *esdf, analysis_params_for(params, area));
     for (const auto& d : recon.plan.drones) recon_photos.push_back({&d.captures, 0.0});
   }
   baselines::PlanningInput input() const {

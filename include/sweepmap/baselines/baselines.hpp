@@ -47,13 +47,10 @@ struct PlanningInput {
   recon::Area area;                        ///< the operator's area (map frame)
   const recon::ReconRun* recon = nullptr;  ///< the recon flight and its TSDF prior
   const map::Esdf* esdf = nullptr;         ///< ESDF of the prior
-  /// The prior's analysis with analysis_params() (shared by orbit and nbv); null: computed.
+  /// The prior's analysis with analysis_params_for() (pipeline/mission.hpp, as ours; shared by
+  /// orbit and nbv); null: computed.
   const analysis::Analysis* analysis = nullptr;
 };
-
-/// The analysis parameters Mission uses (analysis_params_for in pipeline/mission.hpp): θ_t, R,
-/// the area less a border and the same border where the scene's ground ends inside the area.
-analysis::AnalysisParams analysis_params(const PipelineParams& params, const recon::Area& area);
 
 /// Parameters of the baselines. Zero means "derived", as documented per field.
 struct BaselineParams {
