@@ -10,21 +10,32 @@
 // cone (either side of the surface), unoccluded from the sample, within R = 22.4 m, every 0.1 m, a
 // point whose closest mesh point (Embree) is at least the radius away and that lies at least the
 // radius above the scene's lowest vertex. The camera's aim and image bounds are free (the gimbal
-// turns), and whether the position can be reached is not checked: space enclosed by one-sided
-// meshes (the void under raised terrain) counts, so the figure can only overestimate what a plan
-// can do. Checked on bunker K = 4: 9 of the 199 193 samples our plan covers are not found coverable
+// turns). Two figures per radius:
+// - "anywhere": such a position exists at all. Space enclosed by one-sided meshes (the void under
+//   raised terrain, between overlapping rock shells) counts, so this overestimates.
+// - "reachable": the position can also be reached from the open air above the scene while keeping
+//   the radius: outside the mesh's box around it, or in a cell of a grid over the box (cell c =
+//   radius / 4, coarser when the grid would pass 80 M cells) that a 6-connected flood fill reaches
+//   from the grid's top through cells whose centre is at least radius − c·√3/2 from the mesh. The
+//   slack keeps passages narrower than a cell open, and positions beside the box count, so this
+//   too can only overestimate what a plan can do; it no longer counts the void under one-sided
+//   terrain or inside overlapping rock shells, which no drone can enter from the air.
+// Checked on bunker K = 4: 9 of the 199 193 samples our plan covers are not found coverable
 // (the directions are a grid), against 211 047 observable.
 #include <sweepmap/eval/surface_samples.hpp>
 #include <sweepmap/scene/load.hpp>
 #include <sweepmap/sim/raycaster.hpp>
 
+#include <tbb/blocked_range3d.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <deque>
 #include <exception>
 #include <limits>
 #include <random>
@@ -50,9 +61,113 @@ std::vector<Vec3d> cone_directions(double theta) {
   return out;
 }
 
-bool coverable(const sim::RayCaster& world, const eval::SurfaceSample& s,
-               const std::vector<Vec3d>& cone, double radius, double range, double floor_z) {
+/// The cells of a grid around the mesh that a drone keeping `radius` from it can reach from the
+/// open air (see the file's header).
+class Reachable {
+ public:
+  Reachable(const sim::RayCaster& world, const scene::TriangleMesh& mesh, double radius) {
+    Vec3d lo = Vec3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+    for (const auto& v : mesh.vertices) {
+      lo = lo.cwiseMin(v.cast<double>());
+      hi = hi.cwiseMax(v.cast<double>());
+    }
+    cell_ = 0.25 * radius;
+    auto dims = [&] {
+      const Vec3d span = hi - lo;
+      // The mesh's box from the floor up, and two cells above the radius over the top.
+      return Eigen::Vector3i(static_cast<int>(std::ceil(span.x() / cell_)),
+                             static_cast<int>(std::ceil(span.y() / cell_)),
+                             static_cast<int>(std::ceil(span.z() / cell_)) + 2);
+    };
+    while (static_cast<double>(dims().cast<double>().prod()) > 8e7) cell_ *= 1.25;
+    n_ = dims();
+    origin_ = Vec3d(lo.x(), lo.y(), lo.z() + radius);
+    const std::size_t total = static_cast<std::size_t>(n_.x()) * n_.y() * n_.z();
+    std::vector<std::uint8_t> free(total, 0);
+    const float need = static_cast<float>(radius - cell_ * std::sqrt(3.0) / 2.0);
+    tbb::parallel_for(tbb::blocked_range3d<int>(0, n_.z(), 0, n_.y(), 0, n_.x()),
+                      [&](const auto& r) {
+                        for (int k = r.pages().begin(); k < r.pages().end(); ++k)
+                          for (int j = r.rows().begin(); j < r.rows().end(); ++j)
+                            for (int i = r.cols().begin(); i < r.cols().end(); ++i) {
+                              const Vec3d c = centre(i, j, k);
+                              free[index(i, j, k)] =
+                                  world.closest_point(c.cast<float>(), need).distance_m >= need;
+                            }
+                      });
+    reached_.assign(total, 0);
+    std::deque<std::size_t> queue;
+    auto seed = [&](int i, int j, int k) {
+      const std::size_t id = index(i, j, k);
+      if (free[id] && !reached_[id]) {
+        reached_[id] = 1;
+        queue.push_back(id);
+      }
+    };
+    for (int j = 0; j < n_.y(); ++j)
+      for (int i = 0; i < n_.x(); ++i) seed(i, j, n_.z() - 1);
+    const std::size_t sx = 1, sy = static_cast<std::size_t>(n_.x()),
+                      sz = static_cast<std::size_t>(n_.x()) * n_.y();
+    while (!queue.empty()) {
+      const std::size_t id = queue.front();
+      queue.pop_front();
+      const int i = static_cast<int>(id % sy), j = static_cast<int>((id / sy) % n_.y()),
+                k = static_cast<int>(id / sz);
+      auto visit = [&](bool inside, std::size_t next) {
+        if (inside && free[next] && !reached_[next]) {
+          reached_[next] = 1;
+          queue.push_back(next);
+        }
+      };
+      visit(i > 0, id - sx);
+      visit(i + 1 < n_.x(), id + sx);
+      visit(j > 0, id - sy);
+      visit(j + 1 < n_.y(), id + sy);
+      visit(k > 0, id - sz);
+      visit(k + 1 < n_.z(), id + sz);
+    }
+    for (const auto r : reached_) count_ += r;
+  }
+
+  /// Whether `p` lies in a reached cell. Outside the mesh's box around it or over the top counts as
+  /// open air; so the fill starts from the top alone, and the void under one-sided terrain cut off
+  /// at the box's sides is not entered from the side.
+  bool operator()(const Vec3d& p) const {
+    const Vec3d g = (p - origin_) / cell_;
+    const int i = static_cast<int>(std::floor(g.x())), j = static_cast<int>(std::floor(g.y())),
+              k = static_cast<int>(std::floor(g.z()));
+    if (k < 0) return false;
+    if (i < 0 || j < 0 || i >= n_.x() || j >= n_.y() || k >= n_.z()) return true;
+    return reached_[index(i, j, k)] != 0;
+  }
+
+  double cell_m() const { return cell_; }
+  std::size_t cells() const { return reached_.size(); }
+  std::size_t reached() const { return count_; }
+
+ private:
+  std::size_t index(int i, int j, int k) const {
+    return (static_cast<std::size_t>(k) * n_.y() + j) * n_.x() + i;
+  }
+  Vec3d centre(int i, int j, int k) const {
+    return origin_ + cell_ * Vec3d(i + 0.5, j + 0.5, k + 0.5);
+  }
+
+  double cell_ = 0.0;
+  Eigen::Vector3i n_ = Eigen::Vector3i::Zero();
+  Vec3d origin_ = Vec3d::Zero();
+  std::vector<std::uint8_t> reached_;
+  std::size_t count_ = 0;
+};
+
+/// What `coverable` found for one sample.
+enum class Coverable : std::uint8_t { No, Anywhere, Reachable };
+
+Coverable coverable(const sim::RayCaster& world, const eval::SurfaceSample& s,
+                    const std::vector<Vec3d>& cone, double radius, double range, double floor_z,
+                    const Reachable& reachable) {
   const Vec3d x = s.position.cast<double>();
+  Coverable best = Coverable::No;
   for (const int side : {1, -1}) {
     const Vec3d n = side * s.normal.cast<double>().normalized();
     const Vec3d t1 =
@@ -66,11 +181,13 @@ bool coverable(const sim::RayCaster& world, const eval::SurfaceSample& s,
       for (double d = radius; d <= free - radius + 1e-9; d += 0.1) {
         const Vec3d q = x + d * u;
         if (q.z() < floor_z) continue;
-        if (world.closest_point(q.cast<float>(), float(radius)).distance_m >= radius) return true;
+        if (world.closest_point(q.cast<float>(), float(radius)).distance_m < radius) continue;
+        if (reachable(q)) return Coverable::Reachable;
+        best = Coverable::Anywhere;
       }
     }
   }
-  return false;
+  return best;
 }
 
 }  // namespace
@@ -120,13 +237,20 @@ int main(int argc, char** argv) {
     for (const auto& v : loaded.mesh.vertices) zmin = std::min(zmin, static_cast<double>(v.z()));
     const auto cone = cone_directions(M_PI / 4.0);
     for (const double r : radii) {
-      std::atomic<std::size_t> ok{0};
+      const Reachable reachable(world, loaded.mesh, r);
+      std::atomic<std::size_t> anywhere{0}, reached{0};
       tbb::parallel_for(std::size_t{0}, n, [&](std::size_t i) {
-        if (coverable(world, samples[i], cone, r, 22.4, zmin + r)) ++ok;
+        const Coverable c = coverable(world, samples[i], cone, r, 22.4, zmin + r, reachable);
+        if (c != Coverable::No) ++anywhere;
+        if (c == Coverable::Reachable) ++reached;
       });
-      std::printf("%s: radius %.2f m: %.2f %% of %zu tested (of %zu observable) coverable\n",
-                  scene_path.c_str(), r, 100.0 * static_cast<double>(ok) / static_cast<double>(n),
-                  n, samples.size());
+      const double pct = 100.0 / static_cast<double>(n);
+      std::printf(
+          "%s: radius %.2f m: coverable %.2f %% anywhere, %.2f %% from reachable air, of "
+          "%zu tested (of %zu observable); grid %.3f m, %zu of %zu cells reached\n",
+          scene_path.c_str(), r, pct * static_cast<double>(anywhere),
+          pct * static_cast<double>(reached), n, samples.size(), reachable.cell_m(),
+          reachable.reached(), reachable.cells());
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "eval_coverable_bench: %s\n", e.what());
