@@ -1629,4 +1629,31 @@ IntegrationStats TsdfMap::integrate_points(std::span<const Vec3d> points,
   return stats;
 }
 
+std::vector<HeldVoxel> held_obstacles(const TsdfMap& map, float max_distance_m) {
+  std::vector<HeldVoxel> out;
+  const TsdfLayer& layer = map.layer();
+  for (const Vec3i& b : layer.sorted_block_indices()) {
+    const auto* block = layer.find_block(b);
+    for (int i = 0; i < kBlockVoxels; ++i) {
+      const TsdfVoxel& v = block->at(i);
+      if (v.observed() && v.distance_m < max_distance_m)
+        out.push_back({TsdfLayer::global_voxel(b, i), v.distance_m});
+    }
+  }
+  return out;
+}
+
+RestoreStats restore_obstacles(TsdfMap& map, std::span<const HeldVoxel> held) {
+  RestoreStats stats;
+  for (const HeldVoxel& h : held) {
+    TsdfVoxel* v = map.layer().find_voxel(h.voxel);
+    if (v && v->distance_m > h.distance_m) {
+      if (h.distance_m <= 0.f && v->distance_m > 0.f) ++stats.flipped;
+      v->distance_m = h.distance_m;
+      ++stats.lowered;
+    }
+  }
+  return stats;
+}
+
 }  // namespace sweepmap::map

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <limits>
 
 namespace sweepmap::map {
 namespace {
@@ -394,6 +395,52 @@ TEST(Tsdf, DepthNormalsOfATiltedWall) {
     ++n;
   }
   EXPECT_GT(n, 100000);
+}
+
+// A later frame whose depth lies beyond a surface the map holds (the depth completion of a close
+// oblique photo overshooting an edge, or a ray grazing the ground) carves it towards free; the
+// held obstacles put it back. Both maps see the same frames; only the second restores.
+TEST(Tsdf, HeldSurfacesSurviveFramesThatOvershootThem) {
+  const double v = 0.1;
+  const std::vector<sim::CameraPose> frontal{look_from({0, 0, 0}, {1, 0, 0})};
+  // Zero crossings on the wall (within half a voxel of it), and the nearest crossing to the
+  // camera in front of it.
+  auto on_wall = [&](const TsdfMap& map, double& nearest_x) {
+    int n = 0;
+    nearest_x = std::numeric_limits<double>::infinity();
+    for_each_crossing(map, [&](const Vec3d& x, int axis) {
+      if (axis != 0 || std::abs(x.y()) > 3.0 || std::abs(x.z()) > 3.0) return;
+      nearest_x = std::min(nearest_x, x.x());
+      if (std::abs(x.x() - kWallX) < 0.5 * v) ++n;
+    });
+    return n;
+  };
+  TsdfMap eroded(params(v)), kept(params(v));
+  for (TsdfMap* m : {&eroded, &kept}) integrate_views(*m, test::make_wall(kWallX, 20.0), frontal);
+  double nearest0 = 0.0;
+  const int n0 = on_wall(kept, nearest0);
+  ASSERT_GT(n0, 1500);
+  const auto held = held_obstacles(kept, static_cast<float>(v));
+  ASSERT_FALSE(held.empty());
+  for (const auto& h : held) ASSERT_LT(h.distance_m, v);
+  // Twice the depth of a wall 0.6 m farther back.
+  for (int k = 0; k < 2; ++k)
+    for (TsdfMap* m : {&eroded, &kept})
+      integrate_views(*m, test::make_wall(kWallX + 0.6, 20.0), frontal);
+  const RestoreStats st = restore_obstacles(kept, held);
+  EXPECT_GT(st.flipped, 1000u);
+  EXPECT_GE(st.lowered, st.flipped);
+
+  double nearest_eroded = 0.0, nearest_kept = 0.0;
+  const int n_eroded = on_wall(eroded, nearest_eroded);
+  const int n_kept = on_wall(kept, nearest_kept);
+  // Without the restore the wall is gone from where it stands: free space up to 0.2 m behind it.
+  EXPECT_LT(n_eroded, n0 / 10);
+  EXPECT_GT(nearest_eroded, kWallX + 0.2);
+  // With it, the wall is where it was and nothing in front of it changed.
+  EXPECT_GE(n_kept, n0);
+  EXPECT_GT(nearest_kept, kWallX - 0.5 * v);
+  EXPECT_EQ(restore_obstacles(kept, held).lowered, 0u);  // restoring again changes nothing
 }
 
 TEST(Tsdf, RejectsBadParameters) {

@@ -137,6 +137,27 @@ class TsdfMap {
   TsdfLayer layer_;
 };
 
+/// A voxel the map holds as surface or inside, and its signed distance then.
+struct HeldVoxel {
+  Vec3i voxel = Vec3i::Zero();
+  float distance_m = 0.f;
+};
+
+/// Every observed voxel of `map` whose signed distance is below `max_distance_m`: the surface
+/// band and what lies behind it. Sorted by voxel (z, y, x) for a deterministic order.
+std::vector<HeldVoxel> held_obstacles(const TsdfMap& map, float max_distance_m);
+
+/// Lowers the distance of every held voxel that later integrations raised back to what it was
+/// held at (the minimum of the two), so that newer frames add surfaces and free space but never
+/// carve away a surface the map held: rays grazing a surface (close oblique photos of the
+/// ground or along a facade) push its voxels towards free along their whole length, and the
+/// surface erodes. Weights, directions and the best-view layer keep the newer values.
+struct RestoreStats {
+  std::size_t lowered = 0;  ///< held voxels whose distance had grown
+  std::size_t flipped = 0;  ///< ... of which held inside (≤ 0) and since carved to free (> 0)
+};
+RestoreStats restore_obstacles(TsdfMap& map, std::span<const HeldVoxel> held);
+
 /// Per-pixel normals estimated from the depth image alone (unit, facing the camera; zero where
 /// they cannot be estimated: no hit, or no continuous neighbour in x or y). World frame.
 std::vector<Vec3f> estimate_depth_normals(const sim::DepthFrame& frame);
