@@ -19,6 +19,7 @@ struct BenchArgs {
   std::string methods = "ours,recon,oblique,orbit,nbv", drones = "1,4", out = "bench_out";
   std::string config;
   double voxel = -1.0, gsd = -1.0;
+  int rounds = 0;
   long long seed = -1;
   bool no_fine = false;
   std::string command_line;
@@ -49,6 +50,7 @@ int run_bench(const BenchArgs& a, const GlobalOptions& global) {
   if (o.drones.empty()) throw InputError("--drones: give at least one drone count");
   if (!a.config.empty()) o.params = load_params_json(a.config);
   if (a.voxel >= 0.0) o.params.voxel_m = a.voxel;
+  if (a.rounds != 0) o.params.sweep_rounds = a.rounds;
   if (a.gsd >= 0.0) o.params.gsd_m = a.gsd;
   if (a.seed >= 0) o.params.seed = static_cast<std::uint64_t>(a.seed);
   if (a.no_fine) o.params.fine_tsdf = false;
@@ -95,6 +97,8 @@ const Registrar reg{
        cmd->add_option("--out", a->out, "output directory")->capture_default_str();
        cmd->add_option("--config", a->config, "JSON config (sweepmap config --dump)");
        cmd->add_option("--voxel", a->voxel, "prior voxel size, m (default: from the scene size)");
+       cmd->add_option("--rounds", a->rounds,
+                       "planning rounds of ours (plan.sweep_rounds; default 1)");
        cmd->add_option("--gsd", a->gsd, "ground-sample distance, m/px (0.05)");
        cmd->add_option("--seed", a->seed, "random seed (default 1)");
        cmd->add_flag("--no-fine", a->no_fine, "skip the fine-TSDF reconstruction score (faster)");
@@ -102,6 +106,7 @@ const Registrar reg{
          std::string line = "sweepmap bench";
          for (const auto& s : a->scenes) line += " " + s;
          line += " --methods " + a->methods + " --drones " + a->drones;
+         if (a->rounds != 0) line += " --rounds " + std::to_string(a->rounds);
          if (a->no_fine) line += " --no-fine";
          if (a->seed >= 0) line += " --seed " + std::to_string(a->seed);
          a->command_line = line;

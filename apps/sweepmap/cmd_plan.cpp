@@ -1,4 +1,5 @@
-// sweepmap plan SCENE [--drones K] [--voxel V] [--gsd M] [--config F] [--out DIR] [--seed N]:
+// sweepmap plan SCENE [--drones K] [--voxel V] [--gsd M] [--rounds R] [--config F] [--out DIR]
+// [--seed N]:
 // the whole mission in simulation, scored.
 #include "command.hpp"
 #include "geo_args.hpp"
@@ -15,7 +16,7 @@ namespace {
 struct PlanArgs {
   SceneArgs scene;
   std::string config, out = "out", geo, geo_at = "0,0,0";
-  int drones = 0;
+  int drones = 0, rounds = 0;
   double voxel = -1.0, gsd = -1.0;
   long long seed = -1;
   bool no_fine = false;
@@ -26,6 +27,7 @@ int run_plan(const PlanArgs& a, const GlobalOptions& global) {
   if (!a.config.empty()) p = load_params_json(a.config);
   // Command-line values override the config file.
   if (a.drones != 0) p.drones = a.drones;
+  if (a.rounds != 0) p.sweep_rounds = a.rounds;
   if (a.voxel >= 0.0) p.voxel_m = a.voxel;
   if (a.gsd >= 0.0) p.gsd_m = a.gsd;
   if (a.seed >= 0) p.seed = static_cast<std::uint64_t>(a.seed);
@@ -60,6 +62,9 @@ const Registrar reg{
        cmd->add_option("--drones", a->drones, "number of drones (default 4)");
        cmd->add_option("--voxel", a->voxel, "prior voxel size, m (default: from the scene size)");
        cmd->add_option("--gsd", a->gsd, "ground-sample distance, m/px (0.05)");
+       cmd->add_option("--rounds", a->rounds,
+                       "planning rounds (plan.sweep_rounds, 1–5; default 1): 2 plans again on the "
+                       "map updated with round 1's photos");
        cmd->add_option("--config", a->config, "JSON config (sweepmap config --dump)");
        cmd->add_option("--out", a->out, "output directory")->capture_default_str();
        cmd->add_option("--seed", a->seed, "random seed (default 1)");

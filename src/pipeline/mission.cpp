@@ -621,17 +621,11 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   // (sparse + completed: what a real drone's camera gives) and integrated into the map, which
   // then shows what is still poorly observed and the free space the drones saw (under
   // overhangs, between buildings); the next round plans for that, after every drone is back.
-  if (p.sweep_rounds > 1) {
-    const std::string w =
-        "plan.sweep_rounds > 1 is experimental and not yet safe: later rounds have flown inside "
-        "the safety radius (check min_clearance_m and safety_violations)";
-    r.warnings.push_back(w);
-    if (!quiet_) std::fprintf(stderr, "warning: %s\n", w.c_str());
-  }
   std::vector<traj::DroneTrajectory> trajs(p.drones);
   std::vector<std::vector<int>> flown_sweeps(p.drones);  // sweep ids per drone
   double round_start = 0.0, previous_start = 0.0;
   for (int round = 0; round < p.sweep_rounds; ++round) {
+    std::size_t put_back = 0;
     if (round > 0) {
       t0 = Clock::now();
       std::size_t frames = 0;
@@ -641,6 +635,13 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
       ro.max_range_m = static_cast<float>(rp.tsdf.max_range_m);
       sim::DepthFrame frame;
       std::uint64_t frame_id = 0;
+      // What the map holds as surface or inside stays so (map::restore_obstacles). The round's
+      // depth is the recon's kind (sparse corners, completed), and at a sweep's close range its
+      // completion overshoots edges and grazes the ground: on bunker it carved 97 720 of the
+      // 166 962 surface and inside voxels to free (3 484 with the rendering's exact depth), and
+      // round 2 then flew into the terrain on cpr (53 collisions) before this was put back.
+      const auto held =
+          map::held_obstacles(r.recon.map, static_cast<float>(r.recon.map.voxel_size()));
       // Oblique photos see the sky: carving their empty rays down to the ground would sweep
       // huge volumes. Only the short no-hit range applies to them.
       const double floor_z = r.recon.map.params().no_hit_floor_z_m;
@@ -663,6 +664,12 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
       }
       progress.finish();
       r.recon.map.params().no_hit_floor_z_m = floor_z;
+      const map::RestoreStats restored = map::restore_obstacles(r.recon.map, held);
+      put_back = restored.flipped;
+      say(quiet_,
+          "[map update] %.0f of %.0f surface and inside voxels put back (the photos' depth "
+          "had carved them to free)\n",
+          static_cast<double>(restored.flipped), static_cast<double>(held.size()));
       r.esdf = std::make_shared<map::Esdf>(r.recon.map);
       r.plan_esdf = std::make_shared<map::Esdf>(r.recon.map, planning_esdf_params());
       r.stage_seconds["map"] += since(t0);
@@ -701,7 +708,7 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
       r.routing.lower_bound += next.routing.lower_bound;
     }
     r.rounds.push_back({round_start, longest, static_cast<int>(next.sweeps.sweeps.size()),
-                        static_cast<int>(next.sweeps.unplaced.size())});
+                        static_cast<int>(next.sweeps.unplaced.size()), put_back});
     if (!any) break;
     previous_start = round_start;
     round_start += longest;

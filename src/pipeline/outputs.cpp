@@ -138,6 +138,13 @@ Json report_json(const MissionResult& r) {
   j["recon_descent_layers_m"] = Json::array();
   for (const auto& l : r.recon.descent) j["recon_descent_layers_m"].push_back(l.altitude_m);
   j["stage_seconds"] = r.stage_seconds;
+  j["rounds"] = Json::array();
+  for (const auto& rs : r.rounds)
+    j["rounds"].push_back({{"start_s", rs.start_s},
+                           {"longest_drone_s", rs.longest_s},
+                           {"sweeps", rs.sweeps},
+                           {"sweeps_unplaced", rs.unplaced},
+                           {"voxels_put_back", rs.voxels_put_back}});
   const map::MapStats ms = map::compute_stats(r.recon.map);
   j["counts"] = {{"voxels", ms.voxels_observed},
                  {"surface_voxels", ms.surface_voxels},
@@ -208,6 +215,16 @@ std::string report_md(const MissionResult& r, const std::string& scene_name) {
                   d.sweeps.size(), d.trajectory.length_m, d.trajectory.duration_s,
                   d.captures.size(), d.audit.min_clearance_m, d.audit.efficiency);
     md << buf;
+  }
+  if (r.rounds.size() > 1) {
+    md << "\n## Rounds\n\n| round | starts s | longest drone s | sweeps | unplaced | voxels put "
+          "back |\n|---|---|---|---|---|---|\n";
+    for (std::size_t i = 0; i < r.rounds.size(); ++i) {
+      const auto& rs = r.rounds[i];
+      std::snprintf(buf, sizeof buf, "| %zu | %.1f | %.1f | %d | %d | %zu |\n", i + 1, rs.start_s,
+                    rs.longest_s, rs.sweeps, rs.unplaced, rs.voxels_put_back);
+      md << buf;
+    }
   }
   md << "\n## Stages\n\n| stage | seconds |\n|---|---|\n";
   for (const auto& [name, sec] : r.stage_seconds) {

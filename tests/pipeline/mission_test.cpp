@@ -198,6 +198,39 @@ TEST(Mission, RedundantSweepsAreLeftOut) {
   EXPECT_EQ(b.stage_seconds.count("prune"), 1u);
 }
 
+// A second round plans on the map updated with round 1's photos. The update puts back every
+// surface the map held (at a sweep's close range the photos' completed depth carves most of them
+// to free): without that, round 2 on the bunker flew 64 samples inside the safety radius. On
+// gas_station it also looks under the canopy and beside the pumps, which the recon could not.
+TEST(Mission, SecondRoundIsSafeAndSeesWhatTheReconMissed) {
+  for (const char* name : {"bunker", "gas_station"}) {
+    SCOPED_TRACE(name);
+    const auto scene =
+        scene::load_scene(std::string(name) == "bunker" ? test::data_dir() / "scenes" / "bunker.obj"
+                                                        : test::shared_dir() / "data" / "meshes" /
+                                                              "gas_station" / "gas_station.dae");
+    PipelineParams p;
+    p.drones = 4;
+    p.fine_tsdf = false;
+    p.vrp_iterations = 300;
+    const MissionResult one = Mission(p, true).run(scene.mesh);
+    p.sweep_rounds = 2;
+    const MissionResult two = Mission(p, true).run(scene.mesh);
+    ASSERT_EQ(two.rounds.size(), 2u);
+    EXPECT_EQ(two.rounds[0].voxels_put_back, 0u);
+    EXPECT_GT(two.rounds[1].voxels_put_back, 1000u);
+    EXPECT_GT(two.rounds[1].sweeps, 0);
+    EXPECT_NEAR(two.rounds[1].start_s, two.rounds[0].longest_s, 1e-6);
+    EXPECT_GT(two.mission_time_s, one.mission_time_s);
+    EXPECT_EQ(two.scores.collisions, 0);
+    EXPECT_EQ(two.scores.safety_violations, 0);
+    EXPECT_GE(two.scores.min_clearance_m, two.params.safety_radius_m);
+    const double gain = std::string(name) == "bunker" ? 0.0 : 0.05;
+    EXPECT_GT(two.scores.coverage, one.scores.coverage + gain)
+        << two.scores.coverage << " vs " << one.scores.coverage;
+  }
+}
+
 // The castle: the recon flies 112 m above its lowest ground. Depth from beyond 2 R is too wrong
 // to plan near (with a 100 m range the drones flew into the scene: 5 collisions, 1295 samples
 // inside the safety radius), so it stays out of the prior and every flight keeps the radius.

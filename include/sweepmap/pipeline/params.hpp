@@ -58,10 +58,11 @@ struct PipelineParams {
   /// one-sided shells that the box-exit test lets through gaps. Both coverages are reported.
   bool observable_open_sky = true;
   /// Planning rounds: 1 plans once on the recon's prior (the thesis); 2 adds a round planned on
-  /// the map updated with round 1's photos (what is still poorly observed, newly seen space).
-  /// Experimental: more than one round is NOT safe yet — on the bundled city, round 2 flew
-  /// within 0.16 m of facades (792 samples inside the safety radius, with exact depth) — and a
-  /// warning says so when it is used.
+  /// the map updated with round 1's photos: what is still poorly observed and the space round 1
+  /// saw first (under the canopy, under overhangs, between buildings). The update keeps every
+  /// surface the map held (map::restore_obstacles), so round 2 keeps the same margins to the
+  /// truth as round 1 (0 collisions and 0 samples inside the safety radius on all six benchmark
+  /// scenes, K = 4, session 9). It costs flight time: gas_station 101 → 187 s for 63 → 77 %.
   int sweep_rounds = 1;
   /// Planning keeps safety_radius_m + max(this × voxel_m, plan_inflation_min_m) from the
   /// prior's surfaces: the prior's own error (blurred corners, a surface up to a voxel off, and
