@@ -144,18 +144,20 @@ struct HeldVoxel {
 };
 
 /// Every observed voxel of `map` whose signed distance is below `max_distance_m`: the surface
-/// band and what lies behind it. Sorted by voxel (z, y, x) for a deterministic order.
+/// band and what lies behind it, in block order (deterministic).
 std::vector<HeldVoxel> held_obstacles(const TsdfMap& map, float max_distance_m);
 
-/// Lowers the distance of every held voxel that later integrations raised back to what it was
-/// held at (the minimum of the two), so that newer frames add surfaces and free space but never
-/// carve away a surface the map held: rays grazing a surface (close oblique photos of the
-/// ground or along a facade) push its voxels towards free along their whole length, and the
-/// surface erodes. Weights, directions and the best-view layer keep the newer values.
+/// What restore_obstacles did.
 struct RestoreStats {
   std::size_t lowered = 0;  ///< held voxels whose distance had grown
   std::size_t flipped = 0;  ///< ... of which held inside (≤ 0) and since carved to free (> 0)
 };
+
+/// Lowers the distance of every held voxel that later integrations raised back to what it was
+/// held at (the minimum of the two), so that newer frames add surfaces and free space but never
+/// carve away a surface the map held. Frames whose depth overshoots a surface (a completion's
+/// error at edges, a ray grazing the ground) push its voxels towards free, and it erodes.
+/// Weights, directions and the best-view layer keep the newer values.
 RestoreStats restore_obstacles(TsdfMap& map, std::span<const HeldVoxel> held);
 
 /// Per-pixel normals estimated from the depth image alone (unit, facing the camera; zero where
