@@ -25,6 +25,22 @@ PipelineParams quick() {
   return p;
 }
 
+/// Four drones at the scene's own voxel size, as `sweepmap plan` flies, with a shorter VRP search.
+PipelineParams four_drones() {
+  PipelineParams p;
+  p.drones = 4;
+  p.fine_tsdf = false;
+  p.vrp_iterations = 300;
+  return p;
+}
+
+/// No collision and no sample inside the safety radius, against the true mesh.
+void expect_safe(const MissionResult& r) {
+  EXPECT_EQ(r.scores.collisions, 0);
+  EXPECT_EQ(r.scores.safety_violations, 0);
+  EXPECT_GE(r.scores.min_clearance_m, r.params.safety_radius_m);
+}
+
 TEST(Mission, BunkerIsSafeAndBeatsTheRecon) {
   const auto scene = scene::load_scene(test::data_dir() / "scenes" / "bunker.obj");
   const MissionResult r = Mission(quick(), true).run(scene.mesh);
@@ -164,9 +180,7 @@ TEST(Mission, GapViewsAddCoverageSafely) {
   }
   EXPECT_GT(with.scores.coverage, without.scores.coverage + 0.01)
       << with.scores.coverage << " vs " << without.scores.coverage;
-  EXPECT_EQ(with.scores.collisions, 0);
-  EXPECT_EQ(with.scores.safety_violations, 0);
-  EXPECT_GE(with.scores.min_clearance_m, with.params.safety_radius_m);
+  expect_safe(with);
   EXPECT_GT(with.stage_seconds.at("gap_views"), 0.0);
 }
 
@@ -203,16 +217,16 @@ TEST(Mission, RedundantSweepsAreLeftOut) {
 // to free): without that, round 2 on the bunker flew 64 samples inside the safety radius. On
 // gas_station it also looks under the canopy and beside the pumps, which the recon could not.
 TEST(Mission, SecondRoundIsSafeAndSeesWhatTheReconMissed) {
-  for (const char* name : {"bunker", "gas_station"}) {
-    SCOPED_TRACE(name);
-    const auto scene =
-        scene::load_scene(std::string(name) == "bunker" ? test::data_dir() / "scenes" / "bunker.obj"
-                                                        : test::shared_dir() / "data" / "meshes" /
-                                                              "gas_station" / "gas_station.dae");
-    PipelineParams p;
-    p.drones = 4;
-    p.fine_tsdf = false;
-    p.vrp_iterations = 300;
+  struct Case {
+    std::filesystem::path scene;
+    double min_gain;  // coverage round 2 must add
+  };
+  for (const Case& c :
+       {Case{test::data_dir() / "scenes" / "bunker.obj", 0.0},
+        Case{test::shared_dir() / "data" / "meshes" / "gas_station" / "gas_station.dae", 0.05}}) {
+    SCOPED_TRACE(c.scene.string());
+    const auto scene = scene::load_scene(c.scene);
+    PipelineParams p = four_drones();
     const MissionResult one = Mission(p, true).run(scene.mesh);
     p.sweep_rounds = 2;
     const MissionResult two = Mission(p, true).run(scene.mesh);
@@ -222,11 +236,8 @@ TEST(Mission, SecondRoundIsSafeAndSeesWhatTheReconMissed) {
     EXPECT_GT(two.rounds[1].sweeps, 0);
     EXPECT_NEAR(two.rounds[1].start_s, two.rounds[0].longest_s, 1e-6);
     EXPECT_GT(two.mission_time_s, one.mission_time_s);
-    EXPECT_EQ(two.scores.collisions, 0);
-    EXPECT_EQ(two.scores.safety_violations, 0);
-    EXPECT_GE(two.scores.min_clearance_m, two.params.safety_radius_m);
-    const double gain = std::string(name) == "bunker" ? 0.0 : 0.05;
-    EXPECT_GT(two.scores.coverage, one.scores.coverage + gain)
+    expect_safe(two);
+    EXPECT_GT(two.scores.coverage, one.scores.coverage + c.min_gain)
         << two.scores.coverage << " vs " << one.scores.coverage;
   }
 }
@@ -237,16 +248,10 @@ TEST(Mission, SecondRoundIsSafeAndSeesWhatTheReconMissed) {
 TEST(Mission, CastlePriorFromFarDepthStaysSafe) {
   const auto scene = scene::load_scene(test::shared_dir() / "data" / "meshes" /
                                        "medieval_castle_village" / "settlementType1.glb");
-  PipelineParams p;
-  p.drones = 4;
-  p.fine_tsdf = false;
-  p.vrp_iterations = 300;
-  const MissionResult r = Mission(p, true).run(scene.mesh);
+  const MissionResult r = Mission(four_drones(), true).run(scene.mesh);
   EXPECT_GT(r.recon.plan.altitude_m - r.recon.map.params().max_range_m, 20.0);
   EXPECT_GT(r.longest_drone_s, 0.0);  // it does fly
-  EXPECT_EQ(r.scores.collisions, 0);
-  EXPECT_EQ(r.scores.safety_violations, 0);
-  EXPECT_GE(r.scores.min_clearance_m, r.params.safety_radius_m);
+  expect_safe(r);
 }
 
 TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
