@@ -62,7 +62,10 @@ struct PipelineParams {
   /// saw first (under the canopy, under overhangs, between buildings). The update keeps every
   /// surface the map held (map::restore_obstacles), so round 2 keeps the same margins to the
   /// truth as round 1 (0 collisions and 0 samples inside the safety radius on all six benchmark
-  /// scenes, K = 4, session 9). It costs flight time: gas_station 101 → 187 s for 63 → 77 %.
+  /// scenes with 2 rounds, K = 4 and 1, and with 3 on gas_station, cpr and the castle; session
+  /// 9). At most 3: with 5 the castle's round 4 flew a transit 1.77 m from a wall (radius 2.8 m),
+  /// presumably a surface first seen, and eroded, within one round's photos, which nothing holds.
+  /// It costs flight time: gas_station 101 → 187 s for 63 → 77 %.
   int sweep_rounds = 1;
   /// Planning keeps safety_radius_m + max(this × voxel_m, plan_inflation_min_m) from the
   /// prior's surfaces: the prior's own error (blurred corners, a surface up to a voxel off, and
