@@ -331,28 +331,28 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
     return std::max(v, tp.min_sweep_speed_mps);
   };
   // A sweep is flown at speed through both entrances, so the drone needs room to run in and to
-  // brake beyond each end: an end without that room (known free space at the safety radius,
-  // one braking distance long) is pulled inwards; a sweep left shorter than a metre is not
-  // flown, nor one whose ends are not safely reachable at all.
+  // brake beyond each end: known free space at the safety radius, one braking distance long
+  // (the search keeps its own margin beyond the safety radius away from the end points).
+  const double run_margin = plan_radius + tp.astar.clearance_margin_m;
+  const RunRoom room = [&](const Vec3d& end, const Vec3d& outward, double speed) {
+    const double run = speed * speed / (2.0 * p.a_max_mps2) + 1.0;
+    const auto q = field.query(end);
+    return q && q->distance_m >= plan_radius &&
+           segment_free(field, end + outward * 0.5 * run, end + outward * run, run_margin,
+                        p.voxel_m) &&
+           segment_free(field, end, end + outward * run, plan_radius, p.voxel_m);
+  };
+  // An end without that room is pulled inwards; a sweep left shorter than a metre is not flown,
+  // nor one whose ends are not safely reachable at all.
   auto fit_ends = [&](std::vector<sweep::Sweep> sweeps) {
     std::vector<sweep::Sweep> kept;
     const double pull_step = std::max(0.25, p.voxel_m);
     for (auto s : sweeps) {
       const double speed = speed_of(s);
-      const double run = speed * speed / (2.0 * p.a_max_mps2) + 1.0;
-      // The search keeps its own margin beyond the safety radius away from the end points.
-      const double margin = plan_radius + tp.astar.clearance_margin_m;
-      auto room = [&](const Vec3d& end, const Vec3d& outward) {
-        const auto q = field.query(end);
-        return q && q->distance_m >= plan_radius &&
-               segment_free(field, end + outward * 0.5 * run, end + outward * run, margin,
-                            p.voxel_m) &&
-               segment_free(field, end, end + outward * run, plan_radius, p.voxel_m);
-      };
       bool ok = s.length_m() > 1e-6;
       while (ok) {
         const Vec3d dir = (s.exit_m - s.entry_m).normalized();
-        const bool entry_ok = room(s.entry_m, -dir), exit_ok = room(s.exit_m, dir);
+        const bool entry_ok = room(s.entry_m, -dir, speed), exit_ok = room(s.exit_m, dir, speed);
         if (entry_ok && exit_ok) break;
         if (!entry_ok) s.entry_m += dir * pull_step;
         if (!exit_ok) s.exit_m -= dir * pull_step;
@@ -444,6 +444,9 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
       r.routing.drones.assign(p.drones, {});
     }
     r.routing.drones.resize(p.drones);
+    // A gap view's pass may run whichever way the drone goes (align_gap_views).
+    for (const auto& route : r.routing.drones)
+      align_gap_views(route, r.sweeps.sweeps, depot, sweep_speed, room);
     vrp_seconds += since(t_vrp);
 
     auto t_traj = Clock::now();
@@ -524,6 +527,42 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
 }
 
 }  // namespace
+
+void align_gap_views(const std::vector<vrp::DirectedSweep>& route,
+                     std::vector<sweep::Sweep>& sweeps, const Vec3d& depot,
+                     const std::vector<double>& speeds, const RunRoom& room) {
+  auto start_of = [&](std::size_t k) {
+    const auto& ds = route[k];
+    const sweep::Sweep& s = sweeps[ds.sweep];
+    if (s.gap_view()) return s.centroid_m;
+    return ds.reversed ? s.exit_m : s.entry_m;
+  };
+  Vec3d prev = depot;
+  for (std::size_t k = 0; k < route.size(); ++k) {
+    const auto& ds = route[k];
+    sweep::Sweep& s = sweeps[ds.sweep];
+    if (s.gap_view()) {
+      const Vec3d next = k + 1 < route.size() ? start_of(k + 1) : depot;
+      Vec3d dir = next - prev;
+      dir.z() = 0.0;
+      const double half = 0.5 * s.length_m();
+      if (dir.norm() > 0.5 && half > 1e-6) {
+        dir.normalize();
+        // Flown entry → exit, or exit → entry when the route reverses it.
+        const Vec3d flown = ds.reversed ? Vec3d(-dir) : dir;
+        const Vec3d a = s.centroid_m - flown * half, b = s.centroid_m + flown * half;
+        const double v = speeds[ds.sweep];
+        if (room(a, -flown, v) && room(b, flown, v)) {
+          s.entry_m = a;
+          s.exit_m = b;
+          s.axis = flown;
+          s.gimbal_yaw_deg = s.camera_yaw_deg - rad2deg(std::atan2(flown.y(), flown.x()));
+        }
+      }
+    }
+    prev = ds.reversed ? s.entry_m : s.exit_m;
+  }
+}
 
 analysis::AnalysisParams analysis_params_for(const PipelineParams& p, const recon::Area& area) {
   analysis::AnalysisParams ap;

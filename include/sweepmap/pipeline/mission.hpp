@@ -28,6 +28,7 @@
 #include <sweepmap/vrp/sweeps.hpp>
 
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -101,6 +102,22 @@ PipelineParams params_for_prior(PipelineParams params, const recon::ReconRun& ru
 /// prior depth, map. Baselines use the same to get the same prior.
 recon::ReconRunParams recon_run_params(const PipelineParams& params,
                                        const scene::TriangleMesh& mesh);
+
+/// Whether a sweep end at `end_m`, flown at `speed_mps`, has room to run in or brake beyond it
+/// along `outward` (the planner checks it on the prior's planning field).
+using RunRoom = std::function<bool(const Vec3d& end_m, const Vec3d& outward, double speed_mps)>;
+
+/// A gap view is a point and a camera direction: its short pass may run whichever way the drone
+/// is going. Along a drone's `route` (indices into `sweeps`, with their directions), each gap
+/// view's pass is turned to run level from where the drone comes from (the previous task's end,
+/// or `depot_m`) towards where it goes next (the next task's start, a gap view's centre, or the
+/// depot), about its centre and at its length, so the drone flies through it instead of turning
+/// onto a fixed axis; only when both new ends keep the `room`. The camera keeps its world
+/// direction (gimbal yaw relative to the new axis). Left as they are: views with no level
+/// heading to follow (both neighbours straight above or below).
+void align_gap_views(const std::vector<vrp::DirectedSweep>& route,
+                     std::vector<sweep::Sweep>& sweeps, const Vec3d& depot_m,
+                     const std::vector<double>& speeds_mps, const RunRoom& room);
 
 /// Writes plan.json, report.json, report.md, PNG plots, PLY files and the mission exports
 /// (`mission/`: per-drone trajectory and photo CSVs; with `geo` also QGroundControl .plan files
