@@ -1,11 +1,13 @@
 // sweepmap bench SCENE... [--methods ours,recon,oblique,orbit,nbv] [--drones 1,4] [--out DIR]
-// [--seed N] [--no-fine]: ours against the usual ways to fly, same simulator, same scoring.
+// [--seed N | --seeds 1,2,3] [--no-fine]: ours against the usual ways to fly, same simulator, same
+// scoring.
 #include "command.hpp"
 
 #include <sweepmap/baselines/bench.hpp>
 #include <sweepmap/core/error.hpp>
 #include <sweepmap/io/atomic_file.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -21,6 +23,7 @@ struct BenchArgs {
   double voxel = -1.0, gsd = -1.0;
   int rounds = 0;
   long long seed = -1;
+  std::string seeds;  // "1,2,3": a run per seed
   bool no_fine = false;
   std::string command_line;
 };
@@ -54,6 +57,22 @@ int run_bench(const BenchArgs& a, const GlobalOptions& global) {
   if (a.gsd >= 0.0) o.params.gsd_m = a.gsd;
   if (a.seed >= 0) o.params.seed = static_cast<std::uint64_t>(a.seed);
   if (a.no_fine) o.params.fine_tsdf = false;
+  std::vector<std::uint64_t> seeds{o.params.seed};
+  if (!a.seeds.empty()) {
+    if (a.seed >= 0) throw InputError("--seed and --seeds: give one of them");
+    seeds.clear();
+    for (const auto& item : split(a.seeds)) {
+      const double v = parse_numbers(item, 1, "--seeds")[0];
+      if (v < 0 || v > 1e15 || v != std::floor(v)) {
+        throw InputError("--seeds '" + a.seeds + "': every seed must be a whole number ≥ 0");
+      }
+      if (std::find(seeds.begin(), seeds.end(), static_cast<std::uint64_t>(v)) != seeds.end()) {
+        throw InputError("--seeds '" + a.seeds + "': seed " + item + " is given twice");
+      }
+      seeds.push_back(static_cast<std::uint64_t>(v));
+    }
+    if (seeds.empty()) throw InputError("--seeds: give at least one seed");
+  }
   validate_params(o.params);
   o.quiet = global.quiet;
   // Check everything before the long runs: the output directory, the methods, the scenes.
@@ -62,18 +81,21 @@ int run_bench(const BenchArgs& a, const GlobalOptions& global) {
   for (const auto& path : a.scenes) {
     const auto loaded = scene::load_scene(path, a.scene.options());
     const std::string name = std::filesystem::path(path).stem().string();
-    auto scene_rows = baselines::bench_scene(name, loaded.mesh, o);
-    rows.insert(rows.end(), scene_rows.begin(), scene_rows.end());
-    // Written after every scene, so a long run leaves its finished scenes behind.
-    baselines::write_bench_outputs(rows, a.out, a.command_line);
+    for (const auto seed : seeds) {
+      o.params.seed = seed;
+      auto scene_rows = baselines::bench_scene(name, loaded.mesh, o);
+      rows.insert(rows.end(), scene_rows.begin(), scene_rows.end());
+      // Written after every scene and seed, so a long run leaves its finished runs behind.
+      baselines::write_bench_outputs(rows, a.out, a.command_line);
+    }
   }
   if (!global.quiet) {
     for (const auto& r : rows) {
       std::printf(
-          "%-16s %-8s K=%-3d coverage %5.1f %%  mission %7.1f s (recon %6.1f s)  %d "
+          "%-16s %-8s K=%-3d seed %-3llu coverage %5.1f %%  mission %7.1f s (recon %6.1f s)  %d "
           "collisions\n",
-          r.scene.c_str(), r.method.c_str(), r.drones, 100.0 * r.coverage, r.mission_time_s,
-          r.recon_time_s, r.collisions);
+          r.scene.c_str(), r.method.c_str(), r.drones, static_cast<unsigned long long>(r.seed),
+          100.0 * r.coverage, r.mission_time_s, r.recon_time_s, r.collisions);
     }
     std::printf("wrote %s/results.csv, results.md, compute.md, coverage_over_time.csv, plots\n",
                 a.out.c_str());
@@ -101,6 +123,9 @@ const Registrar reg{
                        "planning rounds of ours (plan.sweep_rounds; default 1)");
        cmd->add_option("--gsd", a->gsd, "ground-sample distance, m/px (0.05)");
        cmd->add_option("--seed", a->seed, "random seed (default 1)");
+       cmd->add_option("--seeds", a->seeds,
+                       "comma-separated seeds, a run of every scene per seed; results.md adds "
+                       "the mean and range over them");
        cmd->add_flag("--no-fine", a->no_fine, "skip the fine-TSDF reconstruction score (faster)");
        return std::function<int()>([a, &global] {
          std::string line = "sweepmap bench";
@@ -109,6 +134,7 @@ const Registrar reg{
          if (a->rounds != 0) line += " --rounds " + std::to_string(a->rounds);
          if (a->no_fine) line += " --no-fine";
          if (a->seed >= 0) line += " --seed " + std::to_string(a->seed);
+         if (!a->seeds.empty()) line += " --seeds " + a->seeds;
          a->command_line = line;
          return run_bench(*a, global);
        });

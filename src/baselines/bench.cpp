@@ -102,6 +102,7 @@ std::vector<BenchRow> bench_scene(const std::string& scene_name, const scene::Tr
       row.scene = scene_name;
       row.method = "ours";
       row.drones = k;
+      row.seed = p.seed;
       row.mission_time_s = ours.mission_time_s;
       row.recon_time_s = ours.recon.plan.recon_time_s;
       row.longest_drone_s = ours.longest_drone_s;
@@ -172,6 +173,7 @@ std::vector<BenchRow> bench_scene(const std::string& scene_name, const scene::Tr
       row.scene = scene_name;
       row.method = m;
       row.drones = k;
+      row.seed = p.seed;
       row.mission_time_s = b.mission_time_s;
       row.recon_time_s = b.recon_time_s;
       row.longest_drone_s = b.longest_drone_s;

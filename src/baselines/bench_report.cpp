@@ -37,7 +37,27 @@ io::Rgb method_color(const std::string& m) {
   return {0, 0, 0};
 }
 
+bool several_seeds(const std::vector<BenchRow>& rows) {
+  for (const auto& r : rows) {
+    if (r.seed != rows.front().seed) return true;
+  }
+  return false;
+}
+/// What the per-run tables call a run: the scene, and its seed when the rows hold several.
+std::string run_label(const BenchRow& r, bool seeds) {
+  return seeds ? r.scene + " (seed " + std::to_string(r.seed) + ")" : r.scene;
+}
+/// The runs' labels in first-seen order.
 std::vector<std::string> scenes_of(const std::vector<BenchRow>& rows) {
+  const bool seeds = several_seeds(rows);
+  std::vector<std::string> s;
+  for (const auto& r : rows) {
+    const std::string l = run_label(r, seeds);
+    if (std::find(s.begin(), s.end(), l) == s.end()) s.push_back(l);
+  }
+  return s;
+}
+std::vector<std::string> base_scenes_of(const std::vector<BenchRow>& rows) {
   std::vector<std::string> s;
   for (const auto& r : rows) {
     if (std::find(s.begin(), s.end(), r.scene) == s.end()) s.push_back(r.scene);
@@ -56,12 +76,96 @@ std::vector<std::string> methods_of(const std::vector<BenchRow>& rows) {
   }
   return m;
 }
-const BenchRow* find(const std::vector<BenchRow>& rows, const std::string& scene,
+/// The row of a run (`label`: run_label) × method × drone count.
+const BenchRow* find(const std::vector<BenchRow>& rows, const std::string& label,
                      const std::string& method, int k) {
+  const bool seeds = several_seeds(rows);
   for (const auto& r : rows) {
-    if (r.scene == scene && r.method == method && r.drones == k) return &r;
+    if (run_label(r, seeds) == label && r.method == method && r.drones == k) return &r;
   }
   return nullptr;
+}
+
+/// Mean and range of values, as "mean (min–max)" with `f` for each.
+std::string spread(const std::vector<double>& v, const char* f, double scale = 1.0,
+                   const char* unit = "") {
+  if (v.empty()) return "—";
+  double sum = 0.0, lo = v.front(), hi = v.front();
+  for (double x : v) {
+    sum += x;
+    lo = std::min(lo, x);
+    hi = std::max(hi, x);
+  }
+  return fmt(f, scale * sum / v.size()) + unit + " (" + fmt(f, scale * lo) + "–" +
+         fmt(f, scale * hi) + unit + ")";
+}
+
+/// Over the seeds: per scene, drone count and method, the mean and range of mission time and
+/// coverage; and ours's time to each baseline's coverage over that baseline's time, per seed.
+std::string seeds_md(const std::vector<BenchRow>& rows) {
+  std::set<std::uint64_t> seed_set;
+  for (const auto& r : rows) seed_set.insert(r.seed);
+  const std::vector<std::uint64_t> seeds(seed_set.begin(), seed_set.end());
+  std::string list;
+  for (const auto sd : seeds) list += (list.empty() ? "" : ", ") + std::to_string(sd);
+  std::ostringstream o;
+  o << "\n## Over the seeds (" << list
+    << "): mean (min–max)\n\nEach seed is a run of its own: the recon's depth noise, and so "
+       "the prior and every plan on it, differ; the methods of one seed share its recon.\n\n"
+       "| scene | K | method | runs | mission time | coverage | collisions (total) |\n"
+       "|---|---|---|---|---|---|---|\n";
+  const auto ks = drones_of(rows);
+  const auto methods = methods_of(rows);
+  for (const auto& s : base_scenes_of(rows)) {
+    for (int k : ks) {
+      for (const auto& m : methods) {
+        std::vector<double> t, c;
+        int collisions = 0;
+        for (const auto& r : rows) {
+          if (r.scene != s || r.drones != k || r.method != m) continue;
+          t.push_back(r.mission_time_s);
+          c.push_back(r.coverage);
+          collisions += r.collisions;
+        }
+        if (t.empty()) continue;
+        o << "| " << s << " | " << k << " | " << m << " | " << t.size() << " | "
+          << spread(t, "%.1f", 1.0, " s") << " | " << spread(c, "%.1f", 100.0, " %") << " | "
+          << collisions << " |\n";
+      }
+    }
+  }
+  o << "\nOurs at the baseline's coverage over the seeds: per seed, t(ours → c) ÷ the baseline's "
+       "mission time (as above); never: the seeds where ours does not reach c.\n\n"
+       "| scene | K | baseline | ratio | never |\n|---|---|---|---|---|\n";
+  for (const auto& s : base_scenes_of(rows)) {
+    for (int k : ks) {
+      for (const auto& m : methods) {
+        if (m == "ours") continue;
+        std::vector<double> ratio;
+        int never = 0, runs = 0;
+        for (const auto sd : seeds) {
+          const BenchRow *ours = nullptr, *b = nullptr;
+          for (const auto& r : rows) {
+            if (r.scene != s || r.drones != k || r.seed != sd) continue;
+            if (r.method == "ours") ours = &r;
+            if (r.method == m) b = &r;
+          }
+          if (!ours || !b || !(b->mission_time_s > 0.0)) continue;
+          ++runs;
+          const double t = ours->time_to(b->coverage);
+          if (std::isfinite(t)) {
+            ratio.push_back(t / b->mission_time_s);
+          } else {
+            ++never;
+          }
+        }
+        if (runs == 0) continue;
+        o << "| " << s << " | " << k << " | " << m << " | " << spread(ratio, "%.2f") << " | "
+          << never << " of " << runs << " |\n";
+      }
+    }
+  }
+  return o.str();
 }
 
 std::string csv_text(const std::vector<BenchRow>& rows) {
@@ -69,7 +173,7 @@ std::string csv_text(const std::vector<BenchRow>& rows) {
   o << "scene,method,drones,mission_time_s,recon_time_s,longest_drone_s,coverage,coverage_recon,"
        "fine_coverage_0p1,rmse_m,collisions,safety_violations,min_clearance_m,prior_violations,"
        "drones_used,time_to_80pct_s,time_to_90pct_s,time_to_95pct_s,voxel_m,safety_radius_m,"
-       "samples,plan_compute_s,wall_s,coverage_box_exit\n";
+       "samples,plan_compute_s,wall_s,coverage_box_exit,seed\n";
   for (const auto& r : rows) {
     double plan_s = 0.0;
     for (const auto& [stage, s] : r.stage_seconds) {
@@ -85,20 +189,20 @@ std::string csv_text(const std::vector<BenchRow>& rows) {
       << fmt("%.2f", r.time_to(0.9)) << ',' << fmt("%.2f", r.time_to(0.95)) << ','
       << fmt("%.3f", r.voxel_m) << ',' << fmt("%.3f", r.safety_radius_m) << ',' << r.samples << ','
       << fmt("%.3f", plan_s) << ',' << fmt("%.3f", r.wall_s) << ','
-      << fmt("%.5f", r.coverage_box_exit) << '\n';
+      << fmt("%.5f", r.coverage_box_exit) << ',' << r.seed << '\n';
   }
   return o.str();
 }
 
 std::string curve_text(const std::vector<BenchRow>& rows) {
   std::ostringstream o;
-  o << "scene,method,drones,t_s,coverage\n";
+  o << "scene,method,drones,t_s,coverage,seed\n";
   for (const auto& r : rows) {
     const int n = 200;
     for (int i = 0; i <= n; ++i) {
       const double t = r.mission_time_s * i / n;
       o << r.scene << ',' << r.method << ',' << r.drones << ',' << fmt("%.2f", t) << ','
-        << fmt("%.5f", r.coverage_at(t)) << '\n';
+        << fmt("%.5f", r.coverage_at(t)) << ',' << r.seed << '\n';
     }
   }
   return o.str();
@@ -108,6 +212,7 @@ std::string results_md(const std::vector<BenchRow>& rows, const std::string& com
   const auto scenes = scenes_of(rows);
   const auto ks = drones_of(rows);
   const auto methods = methods_of(rows);
+  const bool seeds = several_seeds(rows);
   std::ostringstream o;
   o << "# sweepmap bench: results\n\n";
   if (!command.empty()) o << "Command: `" << command << "`  \n";
@@ -208,8 +313,8 @@ std::string results_md(const std::vector<BenchRow>& rows, const std::string& com
       if (key == "drones_used") continue;
       details += (details.empty() ? "" : ", ") + key + " " + fmt("%.4g", v);
     }
-    o << "| " << r.scene << " | " << r.drones << " | " << r.method << " | " << r.drones_used
-      << " | " << r.prior_violations << " | " << details << " |\n";
+    o << "| " << run_label(r, seeds) << " | " << r.drones << " | " << r.method << " | "
+      << r.drones_used << " | " << r.prior_violations << " | " << details << " |\n";
   }
 
   bool any_warning = false;
@@ -218,11 +323,14 @@ std::string results_md(const std::vector<BenchRow>& rows, const std::string& com
     o << "\n## Warnings\n\n";
     for (const auto& r : rows) {
       for (const auto& w : r.warnings) {
-        o << "- " << r.scene << ", " << r.method << ", K = " << r.drones << ": " << w << '\n';
+        o << "- " << run_label(r, seeds) << ", " << r.method << ", K = " << r.drones << ": " << w
+          << '\n';
       }
     }
   }
-  o << "\nPlots: `coverage_<scene>_k<K>.png`; curves in `coverage_over_time.csv`.\n";
+  if (seeds) o << seeds_md(rows);
+  o << "\nPlots: `coverage_<scene>" << (seeds ? "_s<seed>" : "")
+    << "_k<K>.png`; curves in `coverage_over_time.csv`.\n";
   return o.str();
 }
 
@@ -254,8 +362,9 @@ std::string compute_md(const std::vector<BenchRow>& rows, const std::string& com
   o << " wall |\n|---|---|---|";
   for (std::size_t i = 0; i <= cols.size(); ++i) o << "---|";
   o << '\n';
+  const bool seeds = several_seeds(rows);
   for (const auto& r : rows) {
-    o << "| " << r.scene << " | " << r.drones << " | " << r.method << " |";
+    o << "| " << run_label(r, seeds) << " | " << r.drones << " | " << r.method << " |";
     for (const auto& c : cols) {
       const auto it = r.stage_seconds.find(c);
       o << ' ' << (it == r.stage_seconds.end() ? std::string("—") : fmt("%.2f", it->second))
@@ -289,14 +398,22 @@ void write_bench_outputs(const std::vector<BenchRow>& rows, const std::filesyste
   io::write_text_file(dir / "coverage_over_time.csv", curve_text(rows));
   io::write_text_file(dir / "results.md", results_md(rows, command));
   io::write_text_file(dir / "compute.md", compute_md(rows, command));
-  for (const auto& s : scenes_of(rows)) {
+  const bool seeds = several_seeds(rows);
+  std::set<std::pair<std::string, std::uint64_t>> runs;
+  std::vector<std::pair<std::string, std::uint64_t>> run_order;
+  for (const auto& r : rows) {
+    if (runs.insert({r.scene, r.seed}).second) run_order.push_back({r.scene, r.seed});
+  }
+  for (const auto& [s, seed] : run_order) {
+    const std::string name = seeds ? s + "_s" + std::to_string(seed) : s;
     for (int k : drones_of(rows)) {
       eval::LinePlot plot;
-      plot.title = s + ": coverage over mission time, " + std::to_string(k) + " drone(s)";
+      plot.title = (seeds ? s + " (seed " + std::to_string(seed) + ")" : s) +
+                   ": coverage over mission time, " + std::to_string(k) + " drone(s)";
       plot.x_label = "mission time, s";
       plot.y_label = "coverage";
       for (const auto& r : rows) {
-        if (r.scene != s || r.drones != k) continue;
+        if (r.scene != s || r.seed != seed || r.drones != k) continue;
         eval::Series series;
         series.name = r.method;
         series.color = method_color(r.method);
@@ -309,7 +426,7 @@ void write_bench_outputs(const std::vector<BenchRow>& rows, const std::filesyste
         plot.series.push_back(std::move(series));
       }
       if (!plot.series.empty()) {
-        plot.save(dir / ("coverage_" + s + "_k" + std::to_string(k) + ".png"));
+        plot.save(dir / ("coverage_" + name + "_k" + std::to_string(k) + ".png"));
       }
     }
   }

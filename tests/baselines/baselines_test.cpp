@@ -189,7 +189,7 @@ TEST(BenchCli, WritesTheTablesWithTheRequiredColumns) {
   }
   EXPECT_EQ(rows, 2);
   const std::string curve = test::read_file(dir / "coverage_over_time.csv");
-  EXPECT_EQ(curve.rfind("scene,method,drones,t_s,coverage\n", 0), 0u);
+  EXPECT_EQ(curve.rfind("scene,method,drones,t_s,coverage,seed\n", 0), 0u);
   EXPECT_NE(test::read_file(dir / "results.md").find("Table I"), std::string::npos);
   EXPECT_NE(test::read_file(dir / "results.md").find("Table III"), std::string::npos);
   EXPECT_NE(test::read_file(dir / "compute.md").find("Table II"), std::string::npos);
@@ -203,6 +203,80 @@ TEST(BenchCli, WritesTheTablesWithTheRequiredColumns) {
   EXPECT_EQ(e.exit_code, 2) << e.output;
   EXPECT_NE(e.output.find("--methods"), std::string::npos) << e.output;
   EXPECT_FALSE(std::filesystem::exists(bad / "results.csv"));
+}
+
+/// A row whose samples are first covered at the given mission times (the others never).
+baselines::BenchRow row_of(const std::string& method, std::uint64_t seed, double mission_s,
+                           std::vector<float> times, std::size_t samples) {
+  baselines::BenchRow r;
+  r.scene = "yard";
+  r.method = method;
+  r.drones = 4;
+  r.seed = seed;
+  r.mission_time_s = mission_s;
+  r.samples = samples;
+  r.covered_times = std::move(times);
+  r.coverage = static_cast<double>(r.covered_times.size()) / samples;
+  return r;
+}
+
+TEST(BenchReport, SeveralSeedsAreRunsOfTheirOwnWithMeanAndRange) {
+  // Ours covers one sample a second (10 in 10 s) in both seeds. nbv: seed 1 covers 5 of 10 in
+  // 8 s (ours gets there at 5 s: 0.625), seed 2 covers 8 in 4 s (ours at 8 s: 2.0).
+  const std::vector<float> ours_t{1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
+  std::vector<baselines::BenchRow> rows{
+      row_of("ours", 1, 10.0, ours_t, 10), row_of("nbv", 1, 8.0, {1, 2, 3, 4, 8}, 10),
+      row_of("ours", 2, 10.0, ours_t, 10), row_of("nbv", 2, 4.0, {1, 1, 1, 2, 2, 3, 3, 4}, 10)};
+  test::ScratchDir dir;
+  baselines::write_bench_outputs(rows, dir.path(), "test");
+  const std::string md = test::read_file(dir / "results.md");
+  EXPECT_NE(md.find("| yard (seed 1) | nbv |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| yard (seed 2) | nbv |"), std::string::npos) << md;
+  EXPECT_NE(md.find("Over the seeds (1, 2)"), std::string::npos) << md;
+  EXPECT_NE(md.find("| yard | 4 | nbv | 2 | 6.0 s (4.0–8.0 s) | 65.0 % (50.0–80.0 %) | 0 |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| yard | 4 | nbv | 1.31 (0.62–2.00) | 0 of 2 |"), std::string::npos) << md;
+  const std::string csv = test::read_file(dir / "results.csv");
+  std::istringstream lines(csv);
+  std::string header, line;
+  std::getline(lines, header);
+  EXPECT_NE(header.find(",seed"), std::string::npos) << header;
+  std::getline(lines, line);
+  EXPECT_EQ(line.substr(line.rfind(',')), ",1") << line;
+  EXPECT_TRUE(std::filesystem::exists(dir / "coverage_yard_s1_k4.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "coverage_yard_s2_k4.png"));
+
+  // One seed: the tables read as before, without the seeds' summary.
+  rows.resize(2);
+  test::ScratchDir one;
+  baselines::write_bench_outputs(rows, one.path(), "test");
+  const std::string md1 = test::read_file(one / "results.md");
+  EXPECT_EQ(md1.find("Over the seeds"), std::string::npos);
+  EXPECT_NE(md1.find("| yard | 4 | nbv |"), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(one / "coverage_yard_k4.png"));
+}
+
+TEST(BenchCli, SeedsRunEverySceneOncePerSeed) {
+  test::ScratchDir dir;
+  const auto scene = test::data_dir() / "scenes" / "bunker.obj";
+  const std::string common = "bench \"" + scene.string() +
+                             "\" --methods recon --drones 1 --voxel 0.4 --no-fine --quiet --out \"";
+  const auto r = test::run_cli(common + dir.path().string() + "\" --seeds 1,2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string csv = test::read_file(dir / "results.csv");
+  EXPECT_NE(csv.find(",1\n"), std::string::npos) << csv;
+  EXPECT_NE(csv.find(",2\n"), std::string::npos) << csv;
+  EXPECT_NE(test::read_file(dir / "results.md").find("Over the seeds (1, 2)"), std::string::npos);
+
+  // --seed and --seeds together, and a seed given twice, are input errors naming the flag.
+  for (const std::string flags : {" --seed 3 --seeds 1,2", " --seeds 1,1", " --seeds 1,x"}) {
+    test::ScratchDir bad;
+    const auto e = test::run_cli(common + bad.path().string() + "\"" + flags);
+    EXPECT_EQ(e.exit_code, 2) << flags << ": " << e.output;
+    EXPECT_NE(e.output.find("--seeds"), std::string::npos) << flags << ": " << e.output;
+    EXPECT_FALSE(std::filesystem::exists(bad / "results.csv")) << flags;
+  }
 }
 
 }  // namespace

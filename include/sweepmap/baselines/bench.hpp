@@ -12,6 +12,7 @@
 #include <sweepmap/baselines/baselines.hpp>
 #include <sweepmap/scene/mesh.hpp>
 
+#include <cstdint>
 #include <filesystem>
 #include <limits>
 #include <map>
@@ -32,6 +33,7 @@ struct BenchOptions {
 struct BenchRow {
   std::string scene, method;
   int drones = 0;
+  std::uint64_t seed = 1;  ///< the run's seed (recon noise, search): `sweepmap bench --seeds`
   double mission_time_s = 0.0, recon_time_s = 0.0, longest_drone_s = 0.0;
   double coverage = 0.0, coverage_recon = 0.0;
   double coverage_box_exit = 0.0;  ///< counting the samples seen from no open sky within R
@@ -60,7 +62,10 @@ std::vector<BenchRow> bench_scene(const std::string& scene, const scene::Triangl
 
 /// Writes results.csv, coverage_over_time.csv, results.md, compute.md and one coverage-versus-
 /// mission-time PNG per scene and drone count (`coverage_<scene>_k<K>.png`) into `dir`, each
-/// atomically. `command` (the command line) is recorded in the Markdown files.
+/// atomically. `command` (the command line) is recorded in the Markdown files. Rows of several
+/// seeds: the per-run tables and plots name the seed (`coverage_<scene>_s<seed>_k<K>.png`), and
+/// results.md adds the mean and range over the seeds of every figure and of ours's ratios to the
+/// baselines at equal coverage (each seed's ours against the same seed's baseline).
 void write_bench_outputs(const std::vector<BenchRow>& rows, const std::filesystem::path& dir,
                          const std::string& command = "");
 
