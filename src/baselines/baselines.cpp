@@ -127,7 +127,7 @@ BaselineResult plan_oblique(const PlanningInput& in, const BaselineParams& bp) {
     rp.altitude_m = z;
     rp.safety_margin_m = margin;
     rp.side_overlap = overlap;
-    rp.front_overlap = p.recon_front_overlap;
+    rp.front_overlap = bp.front_overlap;
     rp.speed_mps = speed;
     rp.accel_mps2 = accel;
     recon::Area shifted = area;

@@ -604,6 +604,7 @@ recon::ReconRunParams recon_run_params(const PipelineParams& p, const scene::Tri
   rp.tsdf.max_range_m =
       p.recon_max_range_m > 0.0 ? p.recon_max_range_m : 2.0 * p.gsd_m * camera.fx();
   rp.descent.max_layers = p.recon_descent_layers;
+  rp.hold_every_frames = p.recon_hold_every_frames;
   rp.descent.clearance_m = p.recon_descent_clearance_m > 0.0
                                ? p.recon_descent_clearance_m
                                : std::max(5.0, plan_radius_m(p) + 1.0);

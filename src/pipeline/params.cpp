@@ -52,6 +52,7 @@ const std::vector<Field>& fields() {
       {"recon.prior_depth", &P::prior_depth, 0, 0, {"completed", "gt"}},
       {"recon.max_range_m", &P::recon_max_range_m, 0, 1e4},
       {"recon.descent_layers", &P::recon_descent_layers, 0, 20},
+      {"recon.hold_every_frames", &P::recon_hold_every_frames, 0, 1000},
       {"recon.descent_clearance_m", &P::recon_descent_clearance_m, 0, 100},
       {"recon.descent_inflation_min_m", &P::recon_descent_inflation_min_m, 0, 20},
       {"sim.follower_lag_s", &P::follower_lag_s, 0, 10},

@@ -132,8 +132,19 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
   render_options.max_range_m = static_cast<float>(params.tsdf.max_range_m);
   sim::DepthFrame frame;
   std::uint64_t frame_id = 0;
+  // Held surfaces (ReconRunParams::hold_every_frames): what the map holds as surface or inside
+  // before a batch of frames is put back after it.
+  const int hold_every = params.hold_every_frames;
+  std::vector<map::HeldVoxel> held;
+  int in_batch = 0;
+  auto put_back = [&] {
+    if (hold_every > 0 && in_batch > 0) map::restore_obstacles(run.map, held);
+    in_batch = 0;
+  };
   auto integrate = [&](const std::vector<sim::Capture>& captures, Progress* prog) {
     for (const auto& capture : captures) {
+      if (hold_every > 0 && in_batch == 0)
+        held = map::held_obstacles(run.map, static_cast<float>(run.map.voxel_size()));
       auto t0 = std::chrono::steady_clock::now();
       sim::render(world, params.grid.camera, capture.pose, frame, render_options);
       run.render_s += seconds_since(t0);
@@ -143,6 +154,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
       run.depth_s += seconds_since(t0);
       t0 = std::chrono::steady_clock::now();
       run.map.integrate(depth);
+      if (hold_every > 0 && ++in_batch >= hold_every) put_back();
       run.integrate_s += seconds_since(t0);
       ++run.frames;
       if (prog) prog->advance();
@@ -162,6 +174,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
     integrate(drone.captures, progress);
     flights.push_back(&drone.flight);
   }
+  put_back();
   mark_known_free(flights, true);
   if (params.free_above_top && run.plan.altitude_m > area.top_z_m + 1.0) {
     const Vec3d margin(10.0, 10.0, 0.0);
@@ -232,6 +245,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
       Progress layer_progress("recon descent to " + std::to_string(static_cast<int>(next)) + " m",
                               count, !progress || progress->quiet());
       for (int d = 0; d < drones; ++d) integrate(layer_captures[d], &layer_progress);
+      put_back();
     }
     flights.clear();
     for (int d = 0; d < drones; ++d) {

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace sweepmap::recon {
@@ -75,6 +76,59 @@ TEST(ReconRun, DeterministicForASeed) {
   ASSERT_NE(vb, nullptr);
   EXPECT_EQ(va->distance_m, vb->distance_m);
   EXPECT_EQ(va->weight, vb->weight);
+}
+
+/// Points on the mesh's triangles (a regular barycentric grid per triangle, about `step_m`
+/// apart) where the prior holds free space: surfaces the recon carved away.
+int carved_surface_points(const map::TsdfMap& m, const scene::TriangleMesh& mesh, double step_m,
+                          int* total) {
+  int carved = 0;
+  *total = 0;
+  for (const auto& t : mesh.triangles) {
+    const Vec3d a = mesh.vertices[t[0]].cast<double>(), b = mesh.vertices[t[1]].cast<double>(),
+                c = mesh.vertices[t[2]].cast<double>();
+    const double longest = std::max((b - a).norm(), (c - a).norm());
+    const int n = static_cast<int>(std::clamp(std::ceil(longest / step_m), 1.0, 1000.0));
+    for (int i = 0; i <= n; ++i) {
+      for (int j = 0; i + j <= n; ++j) {
+        const Vec3d q =
+            a + (b - a) * (static_cast<double>(i) / n) + (c - a) * (static_cast<double>(j) / n);
+        const auto* v = m.observed_voxel_at(q);
+        if (!v) continue;
+        ++*total;
+        if (v->distance_m > m.voxel_size()) ++carved;
+      }
+    }
+  }
+  return carved;
+}
+
+TEST(ReconRun, HeldSurfacesAreNotCarvedByLaterFrames) {
+  // A dense recon (front overlap 0.9): each surface is in many frames, and a completed depth that
+  // overshoots an edge in one of them carves what the others saw.
+  const auto bunker = scene::make_bunker({});
+  const sim::RayCaster world(bunker);
+  Area area;
+  area.min_xy = Vec2d(-20, -20);
+  area.max_xy = Vec2d(20, 20);
+  area.top_z_m = 5.5;
+  ReconRunParams p;
+  p.tsdf.voxel_size_m = 0.2;
+  p.grid.front_overlap = 0.9;
+  const ReconRun plain = run_recon(world, area, 2, p);
+  p.hold_every_frames = 4;
+  const ReconRun held = run_recon(world, area, 2, p);
+  ASSERT_EQ(plain.frames, held.frames);
+  int total_plain = 0, total_held = 0;
+  const int carved_plain = carved_surface_points(plain.map, bunker, 0.1, &total_plain);
+  const int carved_held = carved_surface_points(held.map, bunker, 0.1, &total_held);
+  ASSERT_GT(total_plain, 1000);
+  ASSERT_GT(carved_plain, 0) << "the completion no longer overshoots: this test proves nothing";
+  // Measured: 112 938 of 541 034 points without, 90 187 with (70 124 holding every frame); what
+  // is left is carved within a batch, before anything held it.
+  EXPECT_LT(carved_held, 0.9 * carved_plain)
+      << carved_held << " of " << total_held << " true surface points carved with holding, "
+      << carved_plain << " of " << total_plain << " without";
 }
 
 }  // namespace

@@ -64,6 +64,8 @@ struct BaselineParams {
   /// resolution range R (survey apps derive the altitude from the GSD; 0.8 as the recon).
   double oblique_range_fraction = 0.8;
   double side_overlap = 0.0;  ///< between oblique lanes; 0: the recon's side overlap
+  /// Along the oblique lanes: the survey apps' usual 70 %, whatever photo rate the recon uses.
+  double front_overlap = 0.7;
 
   // ---- Orbit
   /// Horizontal distance from a structure's outline to its orbit, m; 0: R / 2.

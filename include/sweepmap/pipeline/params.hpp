@@ -28,6 +28,10 @@ struct PipelineParams {
   // Recon
   double recon_altitude_m = 0.0;  ///< absolute, file frame; 0: DESIGN §2 default
   double recon_side_overlap = 0.6, recon_front_overlap = 0.7;
+  /// Every this many recon frames the surfaces the prior held are put back (ReconRunParams::
+  /// hold_every_frames); 0: off. A denser recon (recon.front_overlap 0.9: the photo rate, not
+  /// the flight, changes) needs it: without it bunker flew 11 samples inside the safety radius.
+  int recon_hold_every_frames = 0;
   double recon_speed_mps = 5.0, recon_accel_mps2 = 2.0;
   std::string prior_depth = "completed";  ///< "completed" or "gt"
   /// Depth beyond this range does not enter the prior, m; 0: 2 R (44.8 m by default). Farther

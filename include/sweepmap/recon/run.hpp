@@ -41,6 +41,11 @@ struct ReconRunParams {
   /// Lower grids flown after the first where it saw no ground (see descent.hpp); their flights
   /// and photos are appended to each drone's recon.
   DescentParams descent;
+  /// Every this many frames, the surface and inside voxels the map held before them are put back
+  /// after them (map::restore_obstacles), so later frames add surfaces and free space but do not
+  /// carve what earlier frames saw: a completed depth that overshoots an edge does, and a denser
+  /// recon (more frames per surface) carves more. 0: off (plain TSDF fusion).
+  int hold_every_frames = 0;
   std::uint64_t seed = 1;
 };
 
