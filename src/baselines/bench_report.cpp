@@ -427,6 +427,9 @@ void write_bench_outputs(const std::vector<BenchRow>& rows, const std::filesyste
       }
       if (!plot.series.empty()) {
         plot.save(dir / ("coverage_" + name + "_k" + std::to_string(k) + ".png"));
+        // The plot of the same scene written while only its first seed had run.
+        if (seeds)
+          std::filesystem::remove(dir / ("coverage_" + s + "_k" + std::to_string(k) + ".png"));
       }
     }
   }

@@ -268,6 +268,9 @@ TEST(BenchCli, SeedsRunEverySceneOncePerSeed) {
   EXPECT_NE(csv.find(",1\n"), std::string::npos) << csv;
   EXPECT_NE(csv.find(",2\n"), std::string::npos) << csv;
   EXPECT_NE(test::read_file(dir / "results.md").find("Over the seeds (1, 2)"), std::string::npos);
+  // The plot written after seed 1 alone is replaced by the seeds' own.
+  EXPECT_FALSE(std::filesystem::exists(dir / "coverage_bunker_k1.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "coverage_bunker_s2_k1.png"));
 
   // --seed and --seeds together, and a seed given twice, are input errors naming the flag.
   for (const std::string flags : {" --seed 3 --seeds 1,2", " --seeds 1,1", " --seeds 1,x"}) {
