@@ -59,13 +59,19 @@ TEST(ReconRun, RoofsWellObservedFacadesPoorly) {
   EXPECT_GT(above->distance_m, run.map.voxel_size());
 }
 
-TEST(ReconRun, DeterministicForASeed) {
-  const auto bunker = scene::make_bunker({});
-  const sim::RayCaster world(bunker);
+/// The area over the procedural bunker: 40 m square, top 5.5 m.
+Area bunker_area() {
   Area area;
   area.min_xy = Vec2d(-20, -20);
   area.max_xy = Vec2d(20, 20);
   area.top_z_m = 5.5;
+  return area;
+}
+
+TEST(ReconRun, DeterministicForASeed) {
+  const auto bunker = scene::make_bunker({});
+  const sim::RayCaster world(bunker);
+  const Area area = bunker_area();
   ReconRunParams p;
   p.tsdf.voxel_size_m = 0.4;
   const ReconRun a = run_recon(world, area, 1, p), b = run_recon(world, area, 1, p);
@@ -108,10 +114,7 @@ TEST(ReconRun, HeldSurfacesAreNotCarvedByLaterFrames) {
   // overshoots an edge in one of them carves what the others saw.
   const auto bunker = scene::make_bunker({});
   const sim::RayCaster world(bunker);
-  Area area;
-  area.min_xy = Vec2d(-20, -20);
-  area.max_xy = Vec2d(20, 20);
-  area.top_z_m = 5.5;
+  const Area area = bunker_area();
   ReconRunParams p;
   p.tsdf.voxel_size_m = 0.2;
   p.grid.front_overlap = 0.9;
