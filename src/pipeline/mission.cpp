@@ -13,11 +13,16 @@
 #include <cstdio>
 #include <functional>
 #include <limits>
+#include <optional>
+#include <queue>
+#include <span>
 
 namespace sweepmap {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+/// Half the length of a gap view's pass.
+constexpr double kGapPassHalf_m = 1.0;
 double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
@@ -131,69 +136,78 @@ TaskCoverage task_coverage(const PipelineParams& p, const recon::ReconRun& recon
   return m;
 }
 
+/// Candidate single views facing the target groups flagged in `eligible` (all when empty), with
+/// what each sees well on the prior among those groups; each admissible for a short pass
+/// (gap_pass).
+std::vector<sweep::CandidateView> view_candidates(const PipelineParams& p, const TaskCoverage& m,
+                                                  const map::DistanceField& field,
+                                                  std::span<const std::uint8_t> eligible,
+                                                  double clearance) {
+  if (m.groups.empty()) return {};
+  std::vector<sweep::CandidateView> views =
+      sweep::candidate_views(sweep::regroup(m.groups, std::max(2.0, 5.0 * p.voxel_m), eligible),
+                             m.vp, [&](const Vec3d& c) {
+                               // Free for the whole short pass, whichever way it runs.
+                               const auto q = field.query(c);
+                               return q && q->distance_m >= clearance + kGapPassHalf_m;
+                             });
+  sweep::compute_visibility(views, m.groups, m.vp, m.sight, eligible);
+  return views;
+}
+
+/// A chosen view flown as a task: a short slow pass (2 m in two photo periods, so the
+/// time-triggered camera shoots there), level, along the surface it faces.
+sweep::Sweep gap_pass(const PipelineParams& p, const TaskCoverage& m,
+                      const sweep::CandidateView& view, double clearance, int id) {
+  const sim::CameraPose& pose = view.pose;
+  const Vec3d look = pose.rotation().col(2);
+  // Along the surface, level; any level direction when looking straight up or down.
+  const double h = std::hypot(look.x(), look.y());
+  const Vec3d axis = h > 0.1 ? Vec3d(-look.y() / h, look.x() / h, 0.0) : Vec3d(1.0, 0.0, 0.0);
+  sweep::Sweep s;
+  s.id = id;
+  s.cluster = -1;
+  s.entry_m = pose.position_m - axis * kGapPassHalf_m;
+  s.exit_m = pose.position_m + axis * kGapPassHalf_m;
+  s.axis = axis;
+  s.view_dir = look;
+  s.normal = -look;
+  s.centroid_m = pose.position_m;
+  s.half_length_m = kGapPassHalf_m;
+  double targets_seen = 0.0, dist = 0.0;
+  for (const int g : view.sees) {
+    targets_seen += m.groups[g].weight;
+    dist += (m.groups[g].position_m - pose.position_m).norm() * m.groups[g].weight;
+  }
+  s.standoff_m = targets_seen > 0.0 ? dist / targets_seen : 0.0;
+  s.gimbal_pitch_deg = pose.gimbal_pitch_deg;
+  s.camera_yaw_deg = pose.world_yaw_deg();
+  s.gimbal_yaw_deg = pose.world_yaw_deg() - rad2deg(std::atan2(s.axis.y(), s.axis.x()));
+  s.targets = static_cast<std::size_t>(std::lround(targets_seen));
+  s.targets_in_view = 1.0;
+  s.min_clearance_m = clearance;
+  s.speed_mps = (2.0 * kGapPassHalf_m) / (2.0 / p.trigger_hz);  // the pass in two photo periods
+  return s;
+}
+
 /// Gap views (PipelineParams::gap_views): the target groups that no sweep's photos would see on
 /// the prior (`seen`: a flag per group of `m`) get single views by greedy set cover, each flown as
-/// a short slow pass (2 m in two photo periods, so the time-triggered camera shoots there).
+/// a short slow pass (gap_pass).
 std::vector<sweep::Sweep> gap_views(const PipelineParams& p, const TaskCoverage& m,
                                     const map::DistanceField& field,
                                     const std::vector<std::uint8_t>& seen, double clearance,
                                     int first_id) {
-  const auto& groups = m.groups;
-  const auto& vp = m.vp;
-  const auto& sight = m.sight;
-  if (groups.empty()) return {};
-  std::vector<std::uint8_t> unseen(groups.size());
-  for (std::size_t i = 0; i < groups.size(); ++i) unseen[i] = seen[i] ? 0 : 1;
-
-  const double half = 1.0;
-  auto pass_of = [&](const Vec3d& c, const Vec3d& look) {
-    // Along the surface, level; any level direction when looking straight up or down.
-    const double h = std::hypot(look.x(), look.y());
-    const Vec3d axis = h > 0.1 ? Vec3d(-look.y() / h, look.x() / h, 0.0) : Vec3d(1.0, 0.0, 0.0);
-    return std::pair<Vec3d, Vec3d>(c - axis * half, c + axis * half);
-  };
-  std::vector<sweep::CandidateView> views = sweep::candidate_views(
-      sweep::regroup(groups, std::max(2.0, 5.0 * p.voxel_m), unseen), vp, [&](const Vec3d& c) {
-        // Free for the whole short pass, whichever way it runs.
-        const auto q = field.query(c);
-        return q && q->distance_m >= clearance + half;
-      });
-  sweep::compute_visibility(views, groups, vp, sight, unseen);
+  if (m.groups.empty()) return {};
+  std::vector<std::uint8_t> unseen(m.groups.size());
+  for (std::size_t i = 0; i < m.groups.size(); ++i) unseen[i] = seen[i] ? 0 : 1;
+  const std::vector<sweep::CandidateView> views = view_candidates(p, m, field, unseen, clearance);
   sweep::CoverParams cp;
   cp.min_gain = p.gap_view_min_gain;
   std::vector<std::uint8_t> covered = seen;
-  const sweep::Cover cover = sweep::greedy_cover(views, groups, covered, cp);
-
+  const sweep::Cover cover = sweep::greedy_cover(views, m.groups, covered, cp);
   std::vector<sweep::Sweep> out;
-  for (const int v : cover.chosen) {
-    const sim::CameraPose& pose = views[v].pose;
-    const Vec3d look = pose.rotation().col(2);
-    const auto [a, b] = pass_of(pose.position_m, look);
-    sweep::Sweep s;
-    s.id = first_id + static_cast<int>(out.size());
-    s.cluster = -1;
-    s.entry_m = a;
-    s.exit_m = b;
-    s.axis = (b - a).normalized();
-    s.view_dir = look;
-    s.normal = -look;
-    s.centroid_m = pose.position_m;
-    s.half_length_m = half;
-    double targets_seen = 0.0, dist = 0.0;
-    for (const int g : views[v].sees) {
-      targets_seen += groups[g].weight;
-      dist += (groups[g].position_m - pose.position_m).norm() * groups[g].weight;
-    }
-    s.standoff_m = targets_seen > 0.0 ? dist / targets_seen : 0.0;
-    s.gimbal_pitch_deg = pose.gimbal_pitch_deg;
-    s.camera_yaw_deg = pose.world_yaw_deg();
-    s.gimbal_yaw_deg = pose.world_yaw_deg() - rad2deg(std::atan2(s.axis.y(), s.axis.x()));
-    s.targets = static_cast<std::size_t>(std::lround(targets_seen));
-    s.targets_in_view = 1.0;
-    s.min_clearance_m = clearance;
-    s.speed_mps = (2.0 * half) / (2.0 / p.trigger_hz);  // the pass in two photo periods
-    out.push_back(s);
-  }
+  for (const int v : cover.chosen)
+    out.push_back(gap_pass(p, m, views[v], clearance, first_id + static_cast<int>(out.size())));
   return out;
 }
 
@@ -263,6 +277,62 @@ std::vector<sweep::Sweep> prune_redundant(
   sweeps = std::move(out);
   sees = std::move(out_sees);
   return left_out;
+}
+
+/// Cost-effective task choice (PipelineParams::task_selection "cover"): the sweeps and the
+/// candidate views' passes (every task with `sees`, what its photos would see on the prior, as
+/// seen_lists gives) compete in one lazy greedy set cover on the target weight each adds per
+/// second of flight: its own time plus `overhead_s` (turning into and out of it). A task is left
+/// out once it would add less than gap_view_min_gain of all targets; a sweep the prior credits
+/// with nothing is kept (the model cannot judge it). Returns the indices chosen, in `tasks`'s
+/// order.
+std::vector<int> cover_tasks(const PipelineParams& p, const TaskCoverage& m,
+                             const std::vector<sweep::Sweep>& tasks,
+                             const std::vector<std::vector<std::uint32_t>>& sees,
+                             const std::function<double(const sweep::Sweep&)>& speed_of,
+                             double overhead_s) {
+  const std::size_t n = tasks.size();
+  double total = 0.0;
+  for (const auto& g : m.groups) total += g.weight;
+  const double min_gain = p.gap_view_min_gain * total;
+  std::vector<std::uint8_t> covered(m.groups.size(), 0), chosen(n, 0);
+  // A group seen once more still counts for p.task_second_view of its weight: the prior's
+  // prediction of what a photo sees is not certain.
+  const double second = p.task_second_view;
+  auto gain_of = [&](std::size_t i) {
+    double g = 0.0;
+    for (const auto k : sees[i])
+      g += covered[k] == 0   ? m.groups[k].weight
+           : covered[k] == 1 ? second * m.groups[k].weight
+                             : 0.0;
+    return g;
+  };
+  std::vector<double> cost(n);
+  std::priority_queue<std::pair<double, int>> queue;  // (gain per second, −index)
+  for (std::size_t i = 0; i < n; ++i) {
+    cost[i] = tasks[i].length_m() / speed_of(tasks[i]) + overhead_s;
+    if (sees[i].empty() && !tasks[i].gap_view()) chosen[i] = 1;
+    const double g = gain_of(i);
+    if (g > 0.0) queue.push({g / cost[i], -static_cast<int>(i)});
+  }
+  while (!queue.empty()) {
+    const auto [stale, neg] = queue.top();
+    queue.pop();
+    const auto i = static_cast<std::size_t>(-neg);
+    const double g = gain_of(i);
+    if (g < min_gain || g <= 0.0) continue;  // a gain only drops: this task is out for good
+    if (g / cost[i] < stale - 1e-12) {
+      queue.push({g / cost[i], neg});
+      continue;
+    }
+    chosen[i] = 1;
+    for (const auto k : sees[i])
+      covered[k] = static_cast<std::uint8_t>(std::min(2, covered[k] + 1));
+  }
+  std::vector<int> out;
+  for (std::size_t i = 0; i < n; ++i)
+    if (chosen[i]) out.push_back(static_cast<int>(i));
+  return out;
 }
 
 /// One planning round on the current map: analysis → clusters → sweeps → VRP → trajectories.
@@ -370,20 +440,73 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   // What each sweep's photos would see on the prior: the pruning and the gap views both use it.
   std::optional<TaskCoverage> model;
   std::vector<std::vector<std::uint32_t>> sees;
-  if (p.gap_views || p.prune_unique_fraction > 0.0)
+  const bool cover = p.task_selection == "cover";
+  if (cover || p.gap_views || p.prune_unique_fraction > 0.0)
     model = task_coverage(p, recon, field, area, r.targets, sp.safety_radius_m);
-  if (p.prune_unique_fraction > 0.0) {
+  const double task_overhead_s = p.vrp_dynamics ? 2.0 * p.v_max_mps / p.a_max_mps2 : 0.0;
+  if (cover) {
+    // One choice over the sweeps and single views facing every target group (cover_tasks).
     t0 = Clock::now();
     sees = seen_lists(*model, r.sweeps.sweeps, speed_of);
-    const auto left_out =
-        prune_redundant(*model, r.sweeps.sweeps, sees, speed_of, p.prune_unique_fraction,
-                        p.vrp_dynamics ? 2.0 * p.v_max_mps / p.a_max_mps2 : 0.0);
+    std::vector<sweep::Sweep> tasks = r.sweeps.sweeps;
+    const std::size_t swept = tasks.size();
+    int next_id = 0;
+    for (const auto& s : tasks) next_id = std::max(next_id, s.id + 1);
+    const std::vector<sweep::CandidateView> views =
+        view_candidates(p, *model, field, {}, sp.safety_radius_m);
+    for (const auto& v : views) {
+      auto fitted = fit_ends({gap_pass(p, *model, v, sp.safety_radius_m, 0)});
+      if (fitted.empty()) continue;
+      tasks.push_back(fitted.front());
+      sees.emplace_back(v.sees.begin(), v.sees.end());
+    }
+    const std::vector<int> chosen =
+        cover_tasks(p, *model, tasks, sees, speed_of, task_overhead_s + p.task_transit_s);
+    std::vector<sweep::Sweep> kept;
+    std::vector<std::vector<std::uint32_t>> kept_sees;
+    std::vector<std::uint8_t> in(tasks.size(), 0);
+    for (const int i : chosen) {
+      in[i] = 1;
+      kept.push_back(tasks[i]);
+      if (kept.back().gap_view()) kept.back().id = next_id++;
+      kept_sees.push_back(std::move(sees[i]));
+    }
+    std::size_t views_kept = 0;
+    for (std::size_t i = 0; i < tasks.size(); ++i) {
+      if (i < swept && !in[i])
+        r.sweeps.unplaced.push_back(
+            {tasks[i].cluster, tasks[i].pass, "views or other sweeps see its targets for less"});
+      if (i >= swept && in[i]) ++views_kept;
+    }
+    if (p.prune_unique_fraction > 0.0) {
+      const auto left_out = prune_redundant(*model, kept, kept_sees, speed_of,
+                                            p.prune_unique_fraction, task_overhead_s);
+      for (const auto& s : left_out) {
+        if (s.gap_view())
+          --views_kept;
+        else
+          r.sweeps.unplaced.push_back(
+              {s.cluster, s.pass, "redundant: other sweeps see most of it"});
+      }
+    }
+    r.sweeps.sweeps = std::move(kept);
+    sees = std::move(kept_sees);
+    say(quiet, "[tasks] %.0f sweeps and %.0f views chosen of %.0f candidates\n",
+        static_cast<double>(r.sweeps.sweeps.size() - views_kept), static_cast<double>(views_kept),
+        static_cast<double>(tasks.size()));
+    r.stage_seconds["task_cover"] = since(t0);
+  }
+  if (!cover && p.prune_unique_fraction > 0.0) {
+    t0 = Clock::now();
+    sees = seen_lists(*model, r.sweeps.sweeps, speed_of);
+    const auto left_out = prune_redundant(*model, r.sweeps.sweeps, sees, speed_of,
+                                          p.prune_unique_fraction, task_overhead_s);
     for (const auto& s : left_out)
       r.sweeps.unplaced.push_back({s.cluster, s.pass, "redundant: other sweeps see most of it"});
     say(quiet, "[sweeps] %.0f redundant sweeps left out\n", static_cast<double>(left_out.size()));
     r.stage_seconds["prune"] = since(t0);
   }
-  if (p.gap_views) {
+  if (!cover && p.gap_views) {
     t0 = Clock::now();
     if (p.prune_unique_fraction <= 0.0) sees = seen_lists(*model, r.sweeps.sweeps, speed_of);
     std::vector<std::uint8_t> seen(model->groups.size(), 0);

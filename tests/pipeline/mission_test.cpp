@@ -212,6 +212,32 @@ TEST(Mission, RedundantSweepsAreLeftOut) {
   EXPECT_EQ(b.stage_seconds.count("prune"), 1u);
 }
 
+// One cost-effective choice of tasks ("cover"): sweeps and single views compete on what they
+// add per second, so fewer tasks are flown and the mission is shorter; it stays safe.
+TEST(Mission, CoverChoosesFewerTasksAndStaysSafe) {
+  const auto scene = scene::load_scene(test::data_dir() / "scenes" / "bunker.obj");
+  PipelineParams cover = quick();
+  cover.task_selection = "cover";
+  cover.gap_view_min_gain = 0.0003;
+  const MissionResult a = Mission(quick(), true).run(scene.mesh);
+  const MissionResult b = Mission(cover, true).run(scene.mesh);
+  EXPECT_LT(b.sweeps.sweeps.size(), a.sweeps.sweeps.size());
+  int views = 0, swept = 0, left_out = 0;
+  for (const auto& s : b.sweeps.sweeps) (s.gap_view() ? views : swept) += 1;
+  for (const auto& u : b.sweeps.unplaced)
+    left_out += u.reason.rfind("views or other sweeps", 0) == 0 ? 1 : 0;
+  EXPECT_GT(views, 0);
+  EXPECT_GT(swept, 0);
+  EXPECT_GT(left_out, 0) << "the choice leaves some sweep out on the bunker";
+  EXPECT_LT(b.mission_time_s, a.mission_time_s);
+  EXPECT_GT(b.scores.coverage, a.scores.coverage - 0.02)
+      << b.scores.coverage << " vs " << a.scores.coverage;
+  expect_safe(b);
+  EXPECT_EQ(b.stage_seconds.count("task_cover"), 1u);
+  EXPECT_EQ(b.stage_seconds.count("gap_views"), 0u);
+  EXPECT_EQ(a.stage_seconds.count("task_cover"), 0u);
+}
+
 // A second round plans on the map updated with round 1's photos. The update puts back every
 // surface the map held (at a sweep's close range the photos' completed depth carves most of them
 // to free): without that, round 2 on the bunker flew 64 samples inside the safety radius. On
@@ -276,6 +302,7 @@ TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
   expect_error(R"({"drones": 2.5})", "drones");
   expect_error(R"({"gsd_m": "fine"})", "gsd_m");
   expect_error(R"({"recon": {"prior_depth": "lidar"}})", "recon.prior_depth");
+  expect_error(R"({"plan": {"task_selection": "best"}})", "plan.task_selection");
   expect_error("{not json", "JSON");
 }
 

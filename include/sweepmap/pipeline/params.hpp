@@ -90,6 +90,23 @@ struct PipelineParams {
   /// cpr 385 → 377 s, Delft 1927 → 1894 s (coverage within 0.3 point), castle 3689 → 3198 s
   /// (82.5 → 81.6 %); 0.5 took more time to reach nbv's coverage on bunker and cpr.
   double prune_unique_fraction = 0.25;
+  /// How the tasks are chosen. "prune_then_gaps" (default): every sweep but the redundant ones
+  /// (prune_unique_fraction), then gap views for what no sweep sees. "cover": the sweeps and
+  /// single views facing every target group compete in one greedy set cover on the target weight
+  /// each adds per second of flight (its time, the turn into and out of it, and task_transit_s);
+  /// a task adding less than gap_view_min_gain of all targets is left out, then the redundant
+  /// ones go. Shorter missions for less coverage: with gap_view_min_gain 0.0003, 4 drones
+  /// (session 11), cpr 374.0 → 283.4 s (84.7 → 84.0 %), the castle 3155.1 → 2640.7 s (81.5 →
+  /// 78.0 %), the bundled city 783.9 → 612.3 s (94.8 → 89.0 %). It stops where the prior says
+  /// everything it can judge is seen; the default's longer plan sees more in truth than the
+  /// prior credits. Reaching the same coverage it is 2–16 % faster than the default's plan on
+  /// five scenes of six (bunker 5 % slower).
+  std::string task_selection = "prune_then_gaps";
+  /// "cover": seconds of transit reckoned for every task on top of its own time and turns.
+  double task_transit_s = 0.0;
+  /// "cover": a target group seen a second time still counts for this share of its weight (the
+  /// prior's prediction of what a photo sees is uncertain).
+  double task_second_view = 0.3;
   // Global planner
   std::int64_t vrp_iterations = 3000;  ///< search rounds (deterministic for the seed)
   /// Transit costs also pay for changing velocity between sweeps (vrp::TransitDynamics).
