@@ -62,9 +62,10 @@ const Registrar reg{
        cmd->add_option("--drones", a->drones, "number of drones (default 4)");
        cmd->add_option("--voxel", a->voxel, "prior voxel size, m (default: from the scene size)");
        cmd->add_option("--gsd", a->gsd, "ground-sample distance, m/px (0.05)");
-       cmd->add_option("--rounds", a->rounds,
-                       "planning rounds (plan.sweep_rounds, 1–3; default 1): 2 plans again on the "
-                       "map updated with round 1's photos");
+       cmd->add_option(
+           "--rounds", a->rounds,
+           "planning rounds (plan.sweep_rounds, 1–3; default 1): 2 plans again on the "
+           "map updated with round 1's photos (not safe on every scene yet: see the README)");
        cmd->add_option("--config", a->config, "JSON config (sweepmap config --dump)");
        cmd->add_option("--out", a->out, "output directory")->capture_default_str();
        cmd->add_option("--seed", a->seed, "random seed (default 1)");

@@ -784,6 +784,17 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   // (sparse + completed: what a real drone's camera gives) and integrated into the map, which
   // then shows what is still poorly observed and the free space the drones saw (under
   // overhangs, between buildings); the next round plans for that, after every drone is back.
+  if (p.sweep_rounds > 1) {
+    // Measured in session 11: with 2 rounds, cpr_inspection_world at seed 3 (and at seed 1 with
+    // plan.task_selection "cover") flew round 2 beneath its terrain's surface, inside the hill's
+    // open shell: round 1's photos had seen into it and the map update carved it free.
+    const std::string w =
+        "plan.sweep_rounds > 1 is not safe on every scene yet: round 2 can fly into space the "
+        "earlier photos saw through a gap in a surface (cpr_inspection_world, seed 3: 4 "
+        "collisions); check collisions and safety_violations before flying such a plan";
+    r.warnings.push_back(w);
+    std::fprintf(stderr, "warning: %s\n", w.c_str());
+  }
   std::vector<traj::DroneTrajectory> trajs(p.drones);
   std::vector<std::vector<int>> flown_sweeps(p.drones);  // sweep ids per drone
   double round_start = 0.0, previous_start = 0.0;

@@ -69,7 +69,9 @@ struct PipelineParams {
   /// scenes with 2 rounds, K = 4 and 1, and with 3 on gas_station, cpr and the castle; session
   /// 9). At most 3: with 5 the castle's round 4 flew a transit 1.77 m from a wall (radius 2.8 m),
   /// presumably a surface first seen, and eroded, within one round's photos, which nothing holds.
-  /// It costs flight time: gas_station 101 → 187 s for 63 → 77 %.
+  /// It costs flight time: gas_station 101 → 187 s for 63 → 77 %. Not safe on every scene
+  /// (session 11): cpr at seed 3 flew round 2 inside its hill's open shell, which round 1's photos
+  /// had seen into and the update carved free (4 collisions); such plans carry a warning.
   int sweep_rounds = 1;
   /// Planning keeps safety_radius_m + max(this × voxel_m, plan_inflation_min_m) from the
   /// prior's surfaces: the prior's own error (blurred corners, a surface up to a voxel off, and
