@@ -26,6 +26,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <unordered_set>
 
 namespace sweepmap::map {
 namespace {
@@ -1654,6 +1655,60 @@ RestoreStats restore_obstacles(TsdfMap& map, std::span<const HeldVoxel> held) {
     }
   }
   return stats;
+}
+
+std::size_t unobserve_floorless_free(TsdfMap& map, std::span<const HeldVoxel> held) {
+  const float surface = static_cast<float>(map.voxel_size());
+  std::unordered_set<Vec3i, IndexHash> ceiling;
+  ceiling.reserve(held.size());
+  for (const HeldVoxel& h : held)
+    if (h.distance_m <= surface) ceiling.insert(h.voxel);
+  // Block columns: (bx, by) → the blocks' z range.
+  std::map<std::pair<int, int>, std::pair<int, int>> columns;
+  for (const auto& [b, block] : map.layer().blocks()) {
+    auto [it, fresh] = columns.try_emplace({b.x(), b.y()}, b.z(), b.z());
+    if (!fresh) {
+      it->second.first = std::min(it->second.first, b.z());
+      it->second.second = std::max(it->second.second, b.z());
+    }
+  }
+  std::size_t reset = 0;
+  std::vector<std::uint8_t> floor;
+  for (const auto& [xy, zr] : columns) {
+    const int z0 = zr.first * kBlockSide, z1 = (zr.second + 1) * kBlockSide - 1;
+    floor.assign(static_cast<std::size_t>(z1 - z0 + 1), 0);
+    for (int lx = 0; lx < kBlockSide; ++lx) {
+      for (int ly = 0; ly < kBlockSide; ++ly) {
+        const int x = xy.first * kBlockSide + lx, y = xy.second * kBlockSide + ly;
+        // Bottom up: is there a surface below, reached through observed voxels only?
+        bool on_floor = false;
+        for (int z = z0; z <= z1; ++z) {
+          const TsdfVoxel* v = map.layer().find_voxel(Vec3i(x, y, z));
+          if (!v || !v->observed())
+            on_floor = false;
+          else if (v->distance_m <= surface)
+            on_floor = true;
+          floor[z - z0] = on_floor ? 1 : 0;
+        }
+        // Top down: beneath a held surface, free voxels without such a floor go back to unknown.
+        bool beneath = false;
+        for (int z = z1; z >= z0; --z) {
+          const Vec3i g(x, y, z);
+          if (!beneath && ceiling.count(g)) {
+            beneath = true;
+            continue;
+          }
+          if (!beneath || floor[z - z0]) continue;
+          TsdfVoxel* v = map.layer().find_voxel(g);
+          if (v && v->observed() && v->distance_m > surface) {
+            v->weight = 0.f;
+            ++reset;
+          }
+        }
+      }
+    }
+  }
+  return reset;
 }
 
 }  // namespace sweepmap::map

@@ -785,13 +785,13 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   // then shows what is still poorly observed and the free space the drones saw (under
   // overhangs, between buildings); the next round plans for that, after every drone is back.
   if (p.sweep_rounds > 1) {
-    // Measured in session 11: with 2 rounds, cpr_inspection_world at seed 3 (and at seed 1 with
-    // plan.task_selection "cover") flew round 2 beneath its terrain's surface, inside the hill's
-    // open shell: round 1's photos had seen into it and the map update carved it free.
+    // Measured in session 11, 4 drones, 2 rounds: round 2 flew a transit 1.43 m from cpr's
+    // terrain at seed 2 (radius 1.5 m) and 1.85 m from a castle tower (radius 2.8 m), where the
+    // map updated with round 1's photos was off by more than the planning margin.
     const std::string w =
-        "plan.sweep_rounds > 1 is not safe on every scene yet: round 2 can fly into space the "
-        "earlier photos saw through a gap in a surface (cpr_inspection_world, seed 3: 4 "
-        "collisions); check collisions and safety_violations before flying such a plan";
+        "plan.sweep_rounds > 1 is not safe on every scene yet: round 2 can pass closer than the "
+        "safety radius to surfaces the updated map has wrong (cpr_inspection_world, seed 2: "
+        "1.43 m of 1.5 m); check collisions and safety_violations before flying such a plan";
     r.warnings.push_back(w);
     std::fprintf(stderr, "warning: %s\n", w.c_str());
   }
@@ -840,6 +840,9 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
       r.recon.map.params().no_hit_floor_z_m = floor_z;
       const map::RestoreStats restored = map::restore_obstacles(r.recon.map, held);
       put_back = restored.flipped;
+      const std::size_t floorless = map::unobserve_floorless_free(r.recon.map, held);
+      say(quiet_, "[map update] %.0f free voxels beneath a held surface without a floor reset\n",
+          static_cast<double>(floorless));
       say(quiet_,
           "[map update] %.0f of %.0f surface and inside voxels put back (the photos' depth "
           "had carved them to free)\n",

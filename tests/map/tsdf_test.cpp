@@ -443,6 +443,57 @@ TEST(Tsdf, HeldSurfacesSurviveFramesThatOvershootThem) {
   EXPECT_EQ(restore_obstacles(kept, held).lowered, 0u);  // restoring again changes nothing
 }
 
+/// A level square at height z over x in [x0, x1], y in ±half, facing up.
+scene::TriangleMesh level_square(double z, double x0, double x1, double half) {
+  scene::TriangleMesh m;
+  m.vertices = {Vec3f(x0, -half, z), Vec3f(x1, -half, z), Vec3f(x1, half, z), Vec3f(x0, half, z)};
+  m.triangles = {Vec3i(0, 1, 2), Vec3i(0, 2, 3)};
+  m.compute_face_normals();
+  return m;
+}
+
+TEST(Tsdf, FreeSpaceBeneathAHeldSurfaceNeedsAFloor) {
+  // A roof at 5 m over x in [−10, 10]; a floor at 0 m under its left half only: under the right
+  // half the space has no floor, as inside a terrain's open shell.
+  const double v = 0.2;
+  scene::TriangleMesh world = level_square(5.0, -10.0, 10.0, 10.0);
+  const scene::TriangleMesh floor = level_square(0.0, -10.0, 0.0, 10.0);
+  const auto base = static_cast<int>(world.vertices.size());
+  world.vertices.insert(world.vertices.end(), floor.vertices.begin(), floor.vertices.end());
+  for (const Vec3i& t : floor.triangles) world.triangles.push_back(t + Vec3i::Constant(base));
+  world.compute_face_normals();
+  TsdfMap map(params(v));
+  integrate_views(map, world, {look_from({0, 0, 25}, {0.01, 0, 0})});  // the recon, from above
+  const auto held = held_obstacles(map, static_cast<float>(v));
+  ASSERT_FALSE(held.empty());
+  // Photos under the roof: on the left looking down at the floor, on the right looking up at the
+  // roof's underside.
+  integrate_views(map, world,
+                  {look_from({-5, 0, 2.5}, {-5.01, 0, 0}), look_from({5, 0, 2.5}, {5.01, 0, 5})});
+  restore_obstacles(map, held);
+  auto free_under_roof = [&](double x0, double x1) {
+    int n = 0;
+    for (const auto& [b, block] : map.layer().blocks()) {
+      for (int li = 0; li < kBlockVoxels; ++li) {
+        const TsdfVoxel& vox = block->at(li);
+        const Vec3d c = map.layer().voxel_center(TsdfLayer::global_voxel(b, li));
+        if (vox.observed() && vox.distance_m > v && c.x() > x0 && c.x() < x1 && c.z() > 0.5 &&
+            c.z() < 4.5)
+          ++n;
+      }
+    }
+    return n;
+  };
+  const int left0 = free_under_roof(-10, -1), right0 = free_under_roof(1, 10);
+  ASSERT_GT(left0, 500);
+  ASSERT_GT(right0, 500);
+  const std::size_t reset = unobserve_floorless_free(map, held);
+  EXPECT_GE(reset, static_cast<std::size_t>(right0));
+  EXPECT_EQ(free_under_roof(1, 10), 0) << "no floor under the right half";
+  EXPECT_GT(free_under_roof(-10, -1), 0.9 * left0) << "the floor under the left half";
+  EXPECT_EQ(unobserve_floorless_free(map, held), 0u);  // once is enough
+}
+
 TEST(Tsdf, RejectsBadParameters) {
   TsdfParams p;
   p.voxel_size_m = 0.0;

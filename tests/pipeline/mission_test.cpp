@@ -263,7 +263,7 @@ TEST(Mission, SecondRoundIsSafeAndSeesWhatTheReconMissed) {
     EXPECT_NEAR(two.rounds[1].start_s, two.rounds[0].longest_s, 1e-6);
     EXPECT_GT(two.mission_time_s, one.mission_time_s);
     expect_safe(two);
-    // Safe here, not on every scene (cpr at seed 3): the plan says so.
+    // Safe here, not on every scene (cpr at seed 2): the plan says so.
     const auto warns = [](const MissionResult& r) {
       return std::any_of(r.warnings.begin(), r.warnings.end(), [](const std::string& w) {
         return w.find("not safe on every scene yet") != std::string::npos;

@@ -160,6 +160,14 @@ struct RestoreStats {
 /// Weights, directions and the best-view layer keep the newer values.
 RestoreStats restore_obstacles(TsdfMap& map, std::span<const HeldVoxel> held);
 
+/// After an update held by `held` (held_obstacles before it): every observed free voxel that
+/// lies beneath a held surface in its column (same x, y) and has no observed surface below it
+/// reached through observed voxels only is made unobserved again, so planning treats it as
+/// unknown. Free space under a canopy or an overhang rests on a floor the photos saw; space the
+/// photos saw beneath a terrain's surface, through its edge or a gap in it, does not (on cpr a
+/// second round flew there, inside the hill's open shell). Returns how many voxels it reset.
+std::size_t unobserve_floorless_free(TsdfMap& map, std::span<const HeldVoxel> held);
+
 /// Per-pixel normals estimated from the depth image alone (unit, facing the camera; zero where
 /// they cannot be estimated: no hit, or no continuous neighbour in x or y). World frame.
 std::vector<Vec3f> estimate_depth_normals(const sim::DepthFrame& frame);

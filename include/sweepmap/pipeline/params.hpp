@@ -71,7 +71,9 @@ struct PipelineParams {
   /// presumably a surface first seen, and eroded, within one round's photos, which nothing holds.
   /// It costs flight time: gas_station 101 → 187 s for 63 → 77 %. Not safe on every scene
   /// (session 11): cpr at seed 3 flew round 2 inside its hill's open shell, which round 1's photos
-  /// had seen into and the update carved free (4 collisions); such plans carry a warning.
+  /// had seen into and the update carved free (4 collisions; since then such space is made unknown
+  /// again, map::unobserve_floorless_free), and at seed 2 a transit passed 1.43 m from its
+  /// terrain (radius 1.5 m): plans with more than one round carry a warning.
   int sweep_rounds = 1;
   /// Planning keeps safety_radius_m + max(this × voxel_m, plan_inflation_min_m) from the
   /// prior's surfaces: the prior's own error (blurred corners, a surface up to a voxel off, and
