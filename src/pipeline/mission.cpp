@@ -471,24 +471,22 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
       if (kept.back().gap_view()) kept.back().id = next_id++;
       kept_sees.push_back(std::move(sees[i]));
     }
-    std::size_t views_kept = 0;
-    for (std::size_t i = 0; i < tasks.size(); ++i) {
-      if (i < swept && !in[i])
+    for (std::size_t i = 0; i < swept; ++i) {
+      if (!in[i])
         r.sweeps.unplaced.push_back(
             {tasks[i].cluster, tasks[i].pass, "views or other sweeps see its targets for less"});
-      if (i >= swept && in[i]) ++views_kept;
     }
     if (p.prune_unique_fraction > 0.0) {
       const auto left_out = prune_redundant(*model, kept, kept_sees, speed_of,
                                             p.prune_unique_fraction, task_overhead_s);
       for (const auto& s : left_out) {
-        if (s.gap_view())
-          --views_kept;
-        else
+        if (!s.gap_view())
           r.sweeps.unplaced.push_back(
               {s.cluster, s.pass, "redundant: other sweeps see most of it"});
       }
     }
+    const auto views_kept = static_cast<std::size_t>(std::count_if(
+        kept.begin(), kept.end(), [](const sweep::Sweep& s) { return s.gap_view(); }));
     r.sweeps.sweeps = std::move(kept);
     sees = std::move(kept_sees);
     say(quiet, "[tasks] %.0f sweeps and %.0f views chosen of %.0f candidates\n",
@@ -840,13 +838,13 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
       r.recon.map.params().no_hit_floor_z_m = floor_z;
       const map::RestoreStats restored = map::restore_obstacles(r.recon.map, held);
       put_back = restored.flipped;
-      const std::size_t floorless = map::unobserve_floorless_free(r.recon.map, held);
-      say(quiet_, "[map update] %.0f free voxels beneath a held surface without a floor reset\n",
-          static_cast<double>(floorless));
       say(quiet_,
           "[map update] %.0f of %.0f surface and inside voxels put back (the photos' depth "
           "had carved them to free)\n",
           static_cast<double>(restored.flipped), static_cast<double>(held.size()));
+      const std::size_t floorless = map::unobserve_floorless_free(r.recon.map, held);
+      say(quiet_, "[map update] %.0f free voxels beneath a held surface without a floor reset\n",
+          static_cast<double>(floorless));
       r.esdf = std::make_shared<map::Esdf>(r.recon.map);
       r.plan_esdf = std::make_shared<map::Esdf>(r.recon.map, planning_esdf_params());
       r.stage_seconds["map"] += since(t0);
