@@ -1657,6 +1657,19 @@ RestoreStats restore_obstacles(TsdfMap& map, std::span<const HeldVoxel> held) {
   return stats;
 }
 
+IntegrationStats SurfaceHold::integrate(const sim::DepthFrame& frame) {
+  if (every_ > 0 && in_batch_ == 0)
+    held_ = held_obstacles(map_, static_cast<float>(map_.voxel_size()));
+  const IntegrationStats stats = map_.integrate(frame);
+  if (every_ > 0 && ++in_batch_ >= every_) finish();
+  return stats;
+}
+
+void SurfaceHold::finish() {
+  if (every_ > 0 && in_batch_ > 0) flipped_ += restore_obstacles(map_, held_).flipped;
+  in_batch_ = 0;
+}
+
 std::size_t unobserve_floorless_free(TsdfMap& map, std::span<const HeldVoxel> held) {
   const float surface = static_cast<float>(map.voxel_size());
   std::unordered_set<Vec3i, IndexHash> ceiling;

@@ -588,8 +588,8 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
       }
       tasks.push_back(std::move(task));
     }
-    say(quiet, "[trajectory] planning %.0f drones (round %.0f)\n", static_cast<double>(busy.size()),
-        round + 1.0);
+    say(quiet, "[trajectory] planning %.0f drones (attempt %.0f)\n",
+        static_cast<double>(busy.size()), round + 1.0);
     const auto planned = traj::plan_drones(field, busy, tp);
     trajs.assign(p.drones, {});
     for (std::size_t i = 0; i < planned.size(); ++i) trajs[index[i]] = planned[i];
@@ -783,13 +783,15 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   // then shows what is still poorly observed and the free space the drones saw (under
   // overhangs, between buildings); the next round plans for that, after every drone is back.
   if (p.sweep_rounds > 1) {
-    // Measured in session 11, 4 drones, 2 rounds: round 2 flew a transit 1.43 m from cpr's
-    // terrain at seed 2 (radius 1.5 m) and 1.85 m from a castle tower (radius 2.8 m), where the
-    // map updated with round 1's photos was off by more than the planning margin.
+    // Measured in session 12, 4 drones, 2 rounds: on cpr at seed 2 a plateau's top lies 1.1 m
+    // lower in the prior than in truth (the completion flattens a bump small against the
+    // recon's range), and a round-2 transit, lower than any of round 1's flights, passed it at
+    // 1.45 m (radius 1.5 m) when its route went there.
     const std::string w =
-        "plan.sweep_rounds > 1 is not safe on every scene yet: round 2 can pass closer than the "
-        "safety radius to surfaces the updated map has wrong (cpr_inspection_world, seed 2: "
-        "1.43 m of 1.5 m); check collisions and safety_violations before flying such a plan";
+        "plan.sweep_rounds > 1 is not safe on every scene yet: later rounds fly lower and can "
+        "pass closer than the safety radius where the prior is off by more than the planning "
+        "margin (cpr_inspection_world, seed 2: a plateau 1.1 m lower in the prior, passed at "
+        "1.45 m of 1.5 m); check collisions and safety_violations before flying such a plan";
     r.warnings.push_back(w);
     std::fprintf(stderr, "warning: %s\n", w.c_str());
   }
@@ -818,6 +820,9 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
       // huge volumes. Only the short no-hit range applies to them.
       const double floor_z = r.recon.map.params().no_hit_floor_z_m;
       r.recon.map.params().no_hit_floor_z_m = -std::numeric_limits<double>::infinity();
+      // Within the update, the surfaces its own earlier frames added are held too, every
+      // plan.round_hold_every_frames frames (what the map held before it always is, at the end).
+      map::SurfaceHold hold(r.recon.map, p.round_hold_every_frames);
       for (int d = 0; d < p.drones; ++d) {
         if (trajs[d].samples.empty()) continue;
         DronePlan probe;
@@ -830,18 +835,18 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
           const sim::DepthFrame depth = recon::prior_depth(
               frame, rp.depth, rp.sparse,
               p.seed * 7919ull + static_cast<std::uint64_t>(round) * 1000003ull + frame_id++);
-          r.recon.map.integrate(depth);
+          hold.integrate(depth);
         }
         progress.advance();
       }
       progress.finish();
       r.recon.map.params().no_hit_floor_z_m = floor_z;
-      const map::RestoreStats restored = map::restore_obstacles(r.recon.map, held);
-      put_back = restored.flipped;
+      hold.finish();
+      put_back = hold.flipped() + map::restore_obstacles(r.recon.map, held).flipped;
       say(quiet_,
-          "[map update] %.0f of %.0f surface and inside voxels put back (the photos' depth "
-          "had carved them to free)\n",
-          static_cast<double>(restored.flipped), static_cast<double>(held.size()));
+          "[map update] %.0f carved surface and inside voxels put back (the photos' depth had "
+          "carved them to free; %.0f held before the update)\n",
+          static_cast<double>(put_back), static_cast<double>(held.size()));
       const std::size_t floorless = map::unobserve_floorless_free(r.recon.map, held);
       say(quiet_, "[map update] %.0f free voxels beneath a held surface without a floor reset\n",
           static_cast<double>(floorless));

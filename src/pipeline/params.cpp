@@ -61,6 +61,7 @@ const std::vector<Field>& fields() {
       {"eval.fine_tsdf", &P::fine_tsdf},
       {"eval.observable_open_sky", &P::observable_open_sky},
       {"plan.sweep_rounds", &P::sweep_rounds, 1, 3},
+      {"plan.round_hold_every_frames", &P::round_hold_every_frames, 0, 1000},
       {"plan.inflation_voxels", &P::plan_inflation_voxels, 0, 20},
       {"plan.inflation_min_m", &P::plan_inflation_min_m, 0, 20},
       {"plan.gap_views", &P::gap_views},

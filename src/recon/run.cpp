@@ -134,17 +134,10 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
   std::uint64_t frame_id = 0;
   // Held surfaces (ReconRunParams::hold_every_frames): what the map holds as surface or inside
   // before a batch of frames is put back after it.
-  const int hold_every = params.hold_every_frames;
-  std::vector<map::HeldVoxel> held;
-  int in_batch = 0;
-  auto put_back = [&] {
-    if (hold_every > 0 && in_batch > 0) map::restore_obstacles(run.map, held);
-    in_batch = 0;
-  };
+  map::SurfaceHold hold(run.map, params.hold_every_frames);
+  auto put_back = [&] { hold.finish(); };
   auto integrate = [&](const std::vector<sim::Capture>& captures, Progress* prog) {
     for (const auto& capture : captures) {
-      if (hold_every > 0 && in_batch == 0)
-        held = map::held_obstacles(run.map, static_cast<float>(run.map.voxel_size()));
       auto t0 = std::chrono::steady_clock::now();
       sim::render(world, params.grid.camera, capture.pose, frame, render_options);
       run.render_s += seconds_since(t0);
@@ -153,8 +146,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
           prior_depth(frame, params.depth, params.sparse, params.seed * 1000003ull + frame_id++);
       run.depth_s += seconds_since(t0);
       t0 = std::chrono::steady_clock::now();
-      run.map.integrate(depth);
-      if (hold_every > 0 && ++in_batch >= hold_every) put_back();
+      hold.integrate(depth);
       run.integrate_s += seconds_since(t0);
       ++run.frames;
       if (prog) prog->advance();

@@ -443,6 +443,55 @@ TEST(Tsdf, HeldSurfacesSurviveFramesThatOvershootThem) {
   EXPECT_EQ(restore_obstacles(kept, held).lowered, 0u);  // restoring again changes nothing
 }
 
+// A surface first seen within an update (a round's photos: the map held nothing there) and then
+// overshot by later frames of the same update: held in batches of one frame it stays; integrated
+// plainly, or with both kinds of frame in one batch, it is carved away.
+TEST(Tsdf, SurfaceHoldKeepsWhatItsOwnEarlierBatchesSaw) {
+  const double v = 0.1;
+  const sim::RayCaster near_wall(test::make_wall(kWallX, 20.0));
+  const sim::RayCaster far_wall(test::make_wall(kWallX + 0.6, 20.0));
+  const sim::CameraIntrinsics k;
+  const sim::CameraPose pose = look_from({0, 0, 0}, {1, 0, 0});
+  const sim::DepthFrame first = sim::render(near_wall, k, pose);
+  const sim::DepthFrame overshoot = sim::render(far_wall, k, pose);
+  auto on_wall = [&](const TsdfMap& map) {
+    int n = 0;
+    for_each_crossing(map, [&](const Vec3d& x, int axis) {
+      if (axis == 0 && std::abs(x.y()) < 3.0 && std::abs(x.z()) < 3.0 &&
+          std::abs(x.x() - kWallX) < 0.5 * v)
+        ++n;
+    });
+    return n;
+  };
+  TsdfMap plain(params(v)), batched(params(v)), one_batch(params(v));
+  SurfaceHold hold_each(batched, 1), hold_all(one_batch, 3);
+  plain.integrate(first);
+  hold_each.integrate(first);
+  hold_all.integrate(first);
+  const int n0 = on_wall(batched);
+  ASSERT_GT(n0, 1500);
+  for (int i = 0; i < 2; ++i) {
+    plain.integrate(overshoot);
+    hold_each.integrate(overshoot);
+    hold_all.integrate(overshoot);
+  }
+  hold_each.finish();
+  hold_all.finish();
+  EXPECT_GE(on_wall(batched), n0);
+  EXPECT_GT(hold_each.flipped(), 1000u);
+  EXPECT_LT(on_wall(plain), n0 / 10);
+  EXPECT_LT(on_wall(one_batch), n0 / 10) << "nothing was held before its only batch";
+  EXPECT_EQ(hold_all.flipped(), 0u);
+  // Without a batch size it is plain integration.
+  TsdfMap unheld(params(v));
+  SurfaceHold none(unheld, 0);
+  none.integrate(first);
+  for (int i = 0; i < 2; ++i) none.integrate(overshoot);
+  none.finish();
+  EXPECT_EQ(none.flipped(), 0u);
+  EXPECT_EQ(on_wall(unheld), on_wall(plain));
+}
+
 /// A level square at height z over x in [x0, x1], y in ±half, facing up.
 scene::TriangleMesh level_square(double z, double x0, double x1, double half) {
   scene::TriangleMesh m;

@@ -160,6 +160,27 @@ struct RestoreStats {
 /// Weights, directions and the best-view layer keep the newer values.
 RestoreStats restore_obstacles(TsdfMap& map, std::span<const HeldVoxel> held);
 
+/// Integrates frames in batches while holding the map's surfaces: before each batch of `every`
+/// frames what the map holds as surface or inside is taken (held_obstacles), and after it put
+/// back (restore_obstacles). Later frames add surfaces and free space but do not carve away one
+/// the map held, including one its own earlier batches added. `every` 0: plain integration.
+class SurfaceHold {
+ public:
+  SurfaceHold(TsdfMap& map, int every) : map_(map), every_(every) {}
+  IntegrationStats integrate(const sim::DepthFrame& frame);
+  /// Puts back the open batch's surfaces (call after the last frame).
+  void finish();
+  /// Held inside voxels found carved to free and put back, summed over the batches so far.
+  std::size_t flipped() const { return flipped_; }
+
+ private:
+  TsdfMap& map_;
+  int every_ = 0;
+  int in_batch_ = 0;
+  std::size_t flipped_ = 0;
+  std::vector<HeldVoxel> held_;
+};
+
 /// After an update held by `held` (held_obstacles before it): every observed free voxel that
 /// lies beneath a held surface in its column (same x, y) and has no observed surface below it
 /// reached through observed voxels only is made unobserved again, so planning treats it as

@@ -44,7 +44,9 @@ struct RoundSummary {
   double longest_s = 0.0;  ///< the round's longest drone
   int sweeps = 0, unplaced = 0;
   /// Before a later round: surface and inside voxels of the map that the round's photos had
-  /// carved to free and the update put back (map::restore_obstacles); 0 for round 1.
+  /// carved to free and the update put back (map::restore_obstacles), summed over its batches
+  /// (plan.round_hold_every_frames: a voxel carved in several batches counts in each); 0 for
+  /// round 1.
   std::size_t voxels_put_back = 0;
 };
 

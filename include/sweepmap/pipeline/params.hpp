@@ -68,13 +68,22 @@ struct PipelineParams {
   /// truth as round 1 (0 collisions and 0 samples inside the safety radius on all six benchmark
   /// scenes with 2 rounds, K = 4 and 1, and with 3 on gas_station, cpr and the castle; session
   /// 9). At most 3: with 5 the castle's round 4 flew a transit 1.77 m from a wall (radius 2.8 m),
-  /// presumably a surface first seen, and eroded, within one round's photos, which nothing holds.
+  /// presumably a surface first seen, and eroded, within one round's photos.
   /// It costs flight time: gas_station 101 → 187 s for 63 → 77 %. Not safe on every scene
   /// (session 11): cpr at seed 3 flew round 2 inside its hill's open shell, which round 1's photos
   /// had seen into and the update carved free (4 collisions; since then such space is made unknown
-  /// again, map::unobserve_floorless_free), and at seed 2 a transit passed 1.43 m from its
-  /// terrain (radius 1.5 m): plans with more than one round carry a warning.
+  /// again, map::unobserve_floorless_free). Later rounds fly lower than round 1, where the prior
+  /// can be off by more than the planning margin (cpr seed 2: a plateau 1.1 m lower in the prior,
+  /// passed at 1.43 m, radius 1.5 m): plans with more than one round carry a warning.
   int sweep_rounds = 1;
+  /// Rounds 2 on: while the map is updated with a round's photos, every this many frames the
+  /// surfaces the map holds (the earlier frames' too) are put back, as recon.hold_every_frames
+  /// does for the recon; 0: only the surfaces held before the update. With 4 (session 12, 4
+  /// drones, 2 rounds) the castle's round 2 kept 3.29 m from the truth (1.85 m with 0, radius
+  /// 2.8 m), at some cost in later rounds' coverage (3 rounds: the castle 83.6 %, cpr 86.4 %;
+  /// 87.2 % and 90.8 % without it in session 9, unsafe at other seeds); 16: cpr 88.0 % at
+  /// 1.55 m.
+  int round_hold_every_frames = 4;
   /// Planning keeps safety_radius_m + max(this × voxel_m, plan_inflation_min_m) from the
   /// prior's surfaces: the prior's own error (blurred corners, a surface up to a voxel off, and
   /// the depth completion's error at edges, which does not shrink with the voxel), so the true
