@@ -311,6 +311,7 @@ TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
   expect_error(R"({"gsd_m": "fine"})", "gsd_m");
   expect_error(R"({"recon": {"prior_depth": "lidar"}})", "recon.prior_depth");
   expect_error(R"({"plan": {"task_selection": "best"}})", "plan.task_selection");
+  expect_error(R"({"plan": {"round_hold_every_frames": -1}})", "plan.round_hold_every_frames");
   expect_error("{not json", "JSON");
 }
 
