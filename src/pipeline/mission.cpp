@@ -785,13 +785,14 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   if (p.sweep_rounds > 1) {
     // Measured in session 12, 4 drones, 2 rounds: on cpr at seed 2 a plateau's top lies 1.1 m
     // lower in the prior than in truth (the completion flattens a bump small against the
-    // recon's range), and a round-2 transit, lower than any of round 1's flights, passed it at
-    // 1.45 m (radius 1.5 m) when its route went there.
+    // recon's range). Round 1's flights did not come near it; round 2's transit, when its route
+    // went there, passed it at 1.43–1.45 m (radius 1.5 m).
     const std::string w =
-        "plan.sweep_rounds > 1 is not safe on every scene yet: later rounds fly lower and can "
-        "pass closer than the safety radius where the prior is off by more than the planning "
-        "margin (cpr_inspection_world, seed 2: a plateau 1.1 m lower in the prior, passed at "
-        "1.45 m of 1.5 m); check collisions and safety_violations before flying such a plan";
+        "plan.sweep_rounds > 1 is not safe on every scene yet: later rounds fly where round 1 did "
+        "not and can pass closer than the safety radius where the prior is off by more than the "
+        "planning margin (cpr_inspection_world, seed 2: a plateau 1.1 m lower in the prior, "
+        "passed at 1.43 m of 1.5 m); check collisions and safety_violations before flying such a "
+        "plan";
     r.warnings.push_back(w);
     std::fprintf(stderr, "warning: %s\n", w.c_str());
   }

@@ -72,9 +72,9 @@ struct PipelineParams {
   /// It costs flight time: gas_station 101 → 187 s for 63 → 77 %. Not safe on every scene
   /// (session 11): cpr at seed 3 flew round 2 inside its hill's open shell, which round 1's photos
   /// had seen into and the update carved free (4 collisions; since then such space is made unknown
-  /// again, map::unobserve_floorless_free). Later rounds fly lower than round 1, where the prior
-  /// can be off by more than the planning margin (cpr seed 2: a plateau 1.1 m lower in the prior,
-  /// passed at 1.43 m, radius 1.5 m): plans with more than one round carry a warning.
+  /// again, map::unobserve_floorless_free). Later rounds fly where round 1 did not, and the prior
+  /// can be off there by more than the planning margin (cpr seed 2: a plateau 1.1 m lower in the
+  /// prior, passed at 1.43 m, radius 1.5 m): plans with more than one round carry a warning.
   int sweep_rounds = 1;
   /// Rounds 2 on: while the map is updated with a round's photos, every this many frames the
   /// surfaces the map holds (the earlier frames' too) are put back, as recon.hold_every_frames
