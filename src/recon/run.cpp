@@ -135,7 +135,6 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
   // Held surfaces (ReconRunParams::hold_every_frames): what the map holds as surface or inside
   // before a batch of frames is put back after it.
   map::SurfaceHold hold(run.map, params.hold_every_frames);
-  auto put_back = [&] { hold.finish(); };
   auto integrate = [&](const std::vector<sim::Capture>& captures, Progress* prog) {
     for (const auto& capture : captures) {
       auto t0 = std::chrono::steady_clock::now();
@@ -166,7 +165,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
     integrate(drone.captures, progress);
     flights.push_back(&drone.flight);
   }
-  put_back();
+  hold.finish();
   mark_known_free(flights, true);
   if (params.free_above_top && run.plan.altitude_m > area.top_z_m + 1.0) {
     const Vec3d margin(10.0, 10.0, 0.0);
@@ -237,7 +236,7 @@ ReconRun run_recon(const sim::RayCaster& world, const Area& area, int drones,
       Progress layer_progress("recon descent to " + std::to_string(static_cast<int>(next)) + " m",
                               count, !progress || progress->quiet());
       for (int d = 0; d < drones; ++d) integrate(layer_captures[d], &layer_progress);
-      put_back();
+      hold.finish();
     }
     flights.clear();
     for (int d = 0; d < drones; ++d) {
