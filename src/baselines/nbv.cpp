@@ -58,6 +58,7 @@ BaselineResult plan_nbv(const PlanningInput& in, const BaselineParams& bp) {
   vp.max_z_m = top_z;
   vp.min_pitch_deg = bp.nbv_min_pitch_deg;
   vp.max_pitch_deg = bp.nbv_max_pitch_deg;
+  vp.lifts_deg = view_lifts_deg(p);
   std::vector<sweep::CandidateView> views = sweep::candidate_views(seeds, vp, [&](const Vec3d& c) {
     const auto q = in.esdf->query(c);
     // Reachable over the top: the climb to the transit altitude must be free.

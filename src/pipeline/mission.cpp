@@ -125,6 +125,7 @@ TaskCoverage task_coverage(const PipelineParams& p, const recon::ReconRun& recon
   m.vp.camera = camera;
   m.vp.range_m = range;
   m.vp.theta_t_deg = p.theta_t_deg;
+  m.vp.lifts_deg = view_lifts_deg(p);
   m.vp.near_m = 1.5 * p.voxel_m;
   m.vp.standoffs_m.clear();
   for (const double f : {0.5, 0.35, 0.7, 0.25, 0.15})

@@ -66,6 +66,7 @@ const std::vector<Field>& fields() {
       {"plan.inflation_min_m", &P::plan_inflation_min_m, 0, 20},
       {"plan.gap_views", &P::gap_views},
       {"plan.gap_view_min_gain", &P::gap_view_min_gain, 0, 1},
+      {"plan.view_lift_step_deg", &P::view_lift_step_deg, 0, 30},
       {"plan.prune_unique_fraction", &P::prune_unique_fraction, 0, 1},
       {"plan.task_selection", &P::task_selection, 0, 0, {"prune_then_gaps", "cover"}},
       {"plan.task_transit_s", &P::task_transit_s, 0, 600},

@@ -156,19 +156,33 @@ std::vector<CandidateView> candidate_views(std::span<const TargetGroup> seeds,
                                            const ViewParams& params, const PlaceTest& admissible) {
   std::vector<CandidateView> views;
   for (const auto& s : seeds) {
-    for (const double d : params.standoffs_m) {
-      const Vec3d c = s.position_m + s.normal * d;
-      if (c.z() < params.min_z_m || c.z() > params.max_z_m || !admissible(c)) continue;
-      CandidateView v;
-      v.pose.position_m = c;
-      const Vec3d look = -s.normal;
-      v.pose.body_yaw_deg =
-          look.head<2>().norm() > 1e-6 ? rad2deg(std::atan2(look.y(), look.x())) : 0.0;
-      v.pose.gimbal_yaw_deg = 0.0;
-      v.pose.gimbal_pitch_deg = std::clamp(rad2deg(std::asin(std::clamp(look.z(), -1.0, 1.0))),
-                                           params.min_pitch_deg, params.max_pitch_deg);
-      views.push_back(std::move(v));
-      break;
+    const double level = s.normal.head<2>().norm();
+    const double elevation = std::atan2(s.normal.z(), level);
+    bool placed = false;
+    for (const double lift : params.lifts_deg) {
+      Vec3d dir = s.normal;
+      if (lift != 0.0) {
+        // A vertical normal has no azimuth to keep, and a raise past the vertical is not one.
+        const double e = elevation + deg2rad(lift);
+        if (level < 1e-3 || e > deg2rad(89.0)) continue;
+        dir << s.normal.x() / level * std::cos(e), s.normal.y() / level * std::cos(e), std::sin(e);
+      }
+      for (const double d : params.standoffs_m) {
+        const Vec3d c = s.position_m + dir * d;
+        if (c.z() < params.min_z_m || c.z() > params.max_z_m || !admissible(c)) continue;
+        CandidateView v;
+        v.pose.position_m = c;
+        const Vec3d look = -dir;
+        v.pose.body_yaw_deg =
+            look.head<2>().norm() > 1e-6 ? rad2deg(std::atan2(look.y(), look.x())) : 0.0;
+        v.pose.gimbal_yaw_deg = 0.0;
+        v.pose.gimbal_pitch_deg = std::clamp(rad2deg(std::asin(std::clamp(look.z(), -1.0, 1.0))),
+                                             params.min_pitch_deg, params.max_pitch_deg);
+        views.push_back(std::move(v));
+        placed = true;
+        break;
+      }
+      if (placed) break;
     }
   }
   return views;

@@ -88,6 +88,39 @@ TEST(Views, SeesWellChecksRangeIncidenceImageAndSight) {
               }).empty());
 }
 
+TEST(Views, ALowWallsViewIsRaisedUntilItKeepsTheLowestHeight) {
+  ViewParams vp = params();
+  vp.min_z_m = 3.0;
+  TargetGroup wall;  // the foot of a wall, 1 m up, facing +x
+  wall.position_m = Vec3d(0, 0, 1);
+  wall.normal = Vec3d::UnitX();
+  const std::vector<TargetGroup> seeds{wall};
+  const auto anywhere = [](const Vec3d&) { return true; };
+  // Along the normal every stand-off is below 3 m: no view.
+  EXPECT_TRUE(candidate_views(seeds, vp, anywhere).empty());
+  // Raised 15°: 10 m out is 3.59 m up, the first stand-off at the first raise that keeps 3 m.
+  vp.lifts_deg = {0.0, 15.0, 30.0};
+  auto views = candidate_views(seeds, vp, anywhere);
+  ASSERT_EQ(views.size(), 1u);
+  const double c15 = std::cos(deg2rad(15.0)), s15 = std::sin(deg2rad(15.0));
+  EXPECT_TRUE(views[0].pose.position_m.isApprox(Vec3d(10 * c15, 0, 1 + 10 * s15), 1e-9));
+  EXPECT_NEAR(views[0].pose.gimbal_pitch_deg, -15.0, 1e-9);
+  EXPECT_NEAR(std::abs(views[0].pose.body_yaw_deg), 180.0, 1e-9);
+  EXPECT_TRUE(sees_well(views[0].pose, wall, vp, always_clear));  // 15° off the normal
+  // Only x < 7 m admissible: 5 m out at 15° is 2.29 m up, too low, so it is 5 m at 30°.
+  views = candidate_views(seeds, vp, [](const Vec3d& c) { return c.x() < 7.0; });
+  ASSERT_EQ(views.size(), 1u);
+  EXPECT_TRUE(views[0].pose.position_m.isApprox(
+      Vec3d(5 * std::cos(deg2rad(30.0)), 0, 1 + 5 * std::sin(deg2rad(30.0))), 1e-9));
+  // A roof (vertical normal) is not raised: its views are the same with or without raises.
+  TargetGroup roof;
+  roof.position_m = Vec3d(0, 0, 1);
+  roof.normal = Vec3d::UnitZ();
+  const auto up = candidate_views(std::vector<TargetGroup>{roof}, vp, anywhere);
+  ASSERT_EQ(up.size(), 1u);
+  EXPECT_TRUE(up[0].pose.position_m.isApprox(Vec3d(0, 0, 11)));
+}
+
 TEST(Views, GreedyCoverPicksTheLargestGainFirstAndHonoursWhatIsCovered) {
   std::vector<TargetGroup> groups(6);
   for (auto& g : groups) g.weight = 1.0;

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 namespace sweepmap {
 
@@ -96,6 +97,13 @@ struct PipelineParams {
   /// 4 drones; 0.0007 reaches 90.4 %, and the bundled city 94.2 % for 39 % more flight).
   bool gap_views = true;
   double gap_view_min_gain = 0.0007;
+  /// Candidate single views (gap views, "cover" and the nbv baseline) sit along their target
+  /// group's normal; where none of the stand-offs is admissible there (a low wall: the camera
+  /// would fly below the lowest height the views keep), the direction is raised in steps of
+  /// this many degrees, up to 30°, towards the vertical. 0: along the normal only. 15, 4 drones,
+  /// seeds 1–8 on gas_station: 66.9 → 69.1 % for 14 % more flight; the bundled city 94.8 →
+  /// 95.6 %, cpr (seeds 1–2) 85.0 → 85.5 %, bunker (seeds 1–3) 94.0 → 93.8 %.
+  double view_lift_step_deg = 15.0;
   /// Redundant sweeps: a sweep whose photos would see (on the prior, as the gap views reckon)
   /// less than this share of its seen targets that no other kept sweep sees is not flown; the
   /// least useful per second goes first, and the gap views then cover what is left. 0: every
@@ -134,6 +142,16 @@ inline double plan_radius_m(const PipelineParams& p) {
   const double inflation = p.plan_inflation_voxels * p.voxel_m;
   return p.safety_radius_m +
          (inflation > p.plan_inflation_min_m ? inflation : p.plan_inflation_min_m);
+}
+
+/// The raises tried for a candidate view, in order (sweep::ViewParams::lifts_deg): 0, then
+/// multiples of view_lift_step_deg up to 30°.
+inline std::vector<double> view_lifts_deg(const PipelineParams& p) {
+  std::vector<double> lifts{0.0};
+  if (p.view_lift_step_deg > 0.0)
+    for (double a = p.view_lift_step_deg; a <= 30.0 + 1e-9; a += p.view_lift_step_deg)
+      lifts.push_back(a);
+  return lifts;
 }
 
 /// The defaults as JSON text (every key, with units in the key names).

@@ -78,6 +78,11 @@ struct ViewParams {
   std::vector<double> standoffs_m{11.2};
   double min_z_m = -1e9, max_z_m = 1e9;  ///< camera height range
   double min_pitch_deg = -90.0, max_pitch_deg = 90.0;
+  /// Elevations tried in order, each over all the stand-offs: the seed's normal raised by this
+  /// many degrees towards the vertical (its azimuth kept). {0}: along the normal only, so a
+  /// view of a low wall (normal level, the camera below `min_z_m` at every stand-off) is never
+  /// made.
+  std::vector<double> lifts_deg{0.0};
 };
 
 struct CandidateView {
@@ -85,8 +90,9 @@ struct CandidateView {
   std::vector<int> sees;  ///< indices of the target groups it sees well
 };
 
-/// One candidate per seed: at the first admissible stand-off along the seed's normal, looking
-/// back at it (pitch clamped to the range; body yaw = camera yaw, gimbal yaw 0).
+/// One candidate per seed: at the first admissible stand-off along the seed's normal (raised by
+/// the first of `lifts_deg` that gives one), looking back at it (pitch clamped to the range;
+/// body yaw = camera yaw, gimbal yaw 0).
 std::vector<CandidateView> candidate_views(std::span<const TargetGroup> seeds,
                                            const ViewParams& params, const PlaceTest& admissible);
 
