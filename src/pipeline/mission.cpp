@@ -377,6 +377,7 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   sp.theta_t_deg = p.theta_t_deg;
   // Sweeps keep room to manoeuvre: the trajectory must reach them at speed from any side.
   sp.safety_radius_m = plan_radius + 0.5;
+  sp.inflation_voxels = p.sweep_inflation_voxels;
   r.sweeps = sweep::make_sweeps(r.clustering, r.targets.positions, r.targets.normals, p.voxel_m,
                                 plan_field, sp);
   r.stage_seconds["sweeps"] = since(t0);

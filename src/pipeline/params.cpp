@@ -64,6 +64,7 @@ const std::vector<Field>& fields() {
       {"plan.round_hold_every_frames", &P::round_hold_every_frames, 0, 1000},
       {"plan.inflation_voxels", &P::plan_inflation_voxels, 0, 20},
       {"plan.inflation_min_m", &P::plan_inflation_min_m, 0, 20},
+      {"plan.sweep_inflation_voxels", &P::sweep_inflation_voxels, 0, 100},
       {"plan.gap_views", &P::gap_views},
       {"plan.gap_view_min_gain", &P::gap_view_min_gain, 0, 1},
       {"plan.view_lift_step_deg", &P::view_lift_step_deg, 0, 30},

@@ -91,6 +91,10 @@ struct PipelineParams {
   /// clearance holds.
   double plan_inflation_voxels = 1.5;
   double plan_inflation_min_m = 0.5;
+  /// A sweep's stand-off is eq 4.12's plus this many voxels (the thesis's 20). 15 measured no
+  /// better: gas_station, seeds 1–8, 69.1 → 70.7 % with 4 drones but 72.8 → 72.0 % with one;
+  /// the other scenes within 0.5 point either way.
+  double sweep_inflation_voxels = 20.0;
   /// Gap views: targets that no sweep's photos would see on the prior get single views, chosen
   /// by greedy set cover and flown as short slow passes (2 m in 2 photo periods). A view is
   /// added while it sees at least this share of all targets (0.002 left Delft at 89.2 % with
@@ -101,8 +105,8 @@ struct PipelineParams {
   /// group's normal; where none of the stand-offs is admissible there (a low wall: the camera
   /// would fly below the lowest height the views keep), the direction is raised in steps of
   /// this many degrees, up to 30°, towards the vertical. 0: along the normal only. 15, 4 drones,
-  /// seeds 1–8 on gas_station: 66.9 → 69.1 % for 14 % more flight; the bundled city 94.8 →
-  /// 95.6 %, cpr (seeds 1–2) 85.0 → 85.5 %, bunker (seeds 1–3) 94.0 → 93.8 %.
+  /// seeds 1–8 on gas_station: 66.9 → 69.1 % for 14 % more flight (1 drone: 71.1 → 72.8 %); the
+  /// bundled city 94.8 → 95.6 %, cpr (seeds 1–2) 85.0 → 85.5 %, bunker (seeds 1–3) 94.0 → 93.8 %.
   double view_lift_step_deg = 15.0;
   /// Redundant sweeps: a sweep whose photos would see (on the prior, as the gap views reckon)
   /// less than this share of its seen targets that no other kept sweep sees is not flown; the
