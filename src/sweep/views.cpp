@@ -155,10 +155,27 @@ std::vector<TargetGroup> regroup(std::span<const TargetGroup> groups, double cel
 std::vector<CandidateView> candidate_views(std::span<const TargetGroup> seeds,
                                            const ViewParams& params, const PlaceTest& admissible) {
   std::vector<CandidateView> views;
+  // The first admissible stand-off along `dir` becomes the seed's view, looking back along it.
+  auto place = [&](const TargetGroup& s, const Vec3d& dir) {
+    for (const double d : params.standoffs_m) {
+      const Vec3d c = s.position_m + dir * d;
+      if (c.z() < params.min_z_m || c.z() > params.max_z_m || !admissible(c)) continue;
+      CandidateView v;
+      v.pose.position_m = c;
+      const Vec3d look = -dir;
+      v.pose.body_yaw_deg =
+          look.head<2>().norm() > 1e-6 ? rad2deg(std::atan2(look.y(), look.x())) : 0.0;
+      v.pose.gimbal_yaw_deg = 0.0;
+      v.pose.gimbal_pitch_deg = std::clamp(rad2deg(std::asin(std::clamp(look.z(), -1.0, 1.0))),
+                                           params.min_pitch_deg, params.max_pitch_deg);
+      views.push_back(std::move(v));
+      return true;
+    }
+    return false;
+  };
   for (const auto& s : seeds) {
     const double level = s.normal.head<2>().norm();
     const double elevation = std::atan2(s.normal.z(), level);
-    bool placed = false;
     for (const double lift : params.lifts_deg) {
       Vec3d dir = s.normal;
       if (lift != 0.0) {
@@ -167,22 +184,7 @@ std::vector<CandidateView> candidate_views(std::span<const TargetGroup> seeds,
         if (level < 1e-3 || e > deg2rad(89.0)) continue;
         dir << s.normal.x() / level * std::cos(e), s.normal.y() / level * std::cos(e), std::sin(e);
       }
-      for (const double d : params.standoffs_m) {
-        const Vec3d c = s.position_m + dir * d;
-        if (c.z() < params.min_z_m || c.z() > params.max_z_m || !admissible(c)) continue;
-        CandidateView v;
-        v.pose.position_m = c;
-        const Vec3d look = -dir;
-        v.pose.body_yaw_deg =
-            look.head<2>().norm() > 1e-6 ? rad2deg(std::atan2(look.y(), look.x())) : 0.0;
-        v.pose.gimbal_yaw_deg = 0.0;
-        v.pose.gimbal_pitch_deg = std::clamp(rad2deg(std::asin(std::clamp(look.z(), -1.0, 1.0))),
-                                             params.min_pitch_deg, params.max_pitch_deg);
-        views.push_back(std::move(v));
-        placed = true;
-        break;
-      }
-      if (placed) break;
+      if (place(s, dir)) break;
     }
   }
   return views;
