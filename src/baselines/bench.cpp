@@ -76,7 +76,7 @@ std::vector<BenchRow> bench_scene(const std::string& scene_name, const scene::Tr
   if (stats.triangles == 0) throw InputError(scene_name + ": the scene has no triangles");
   const double extent = stats.bounds_local.size().head<2>().maxCoeff();
   const sim::RayCaster world(mesh);  // the simulator's and the scorer's
-  const recon::Area area = mission_area(mesh);
+  const recon::Area area = mission_area(mesh, o.params.recon_survey_margin_m);
   auto say = [&](const std::string& s) {
     if (!o.quiet) std::fprintf(stderr, "[bench] %s\n", s.c_str());
   };

@@ -700,9 +700,13 @@ analysis::AnalysisParams analysis_params_for(const PipelineParams& p, const reco
   return ap;
 }
 
-recon::Area mission_area(const scene::TriangleMesh& mesh) {
+recon::Area mission_area(const scene::TriangleMesh& mesh, double survey_margin_m) {
   const scene::SceneStats stats = scene::compute_stats(mesh);
-  return recon::area_from_bounds(stats.bounds_local, stats.ground_height_m - mesh.origin_m.z());
+  recon::Area a =
+      recon::area_from_bounds(stats.bounds_local, stats.ground_height_m - mesh.origin_m.z());
+  a.min_xy -= Vec2d::Constant(survey_margin_m);
+  a.max_xy += Vec2d::Constant(survey_margin_m);
+  return a;
 }
 
 recon::ReconRunParams recon_run_params(const PipelineParams& p, const scene::TriangleMesh& mesh) {
@@ -718,6 +722,7 @@ recon::ReconRunParams recon_run_params(const PipelineParams& p, const scene::Tri
   rp.grid.safety_margin_m = std::max(5.0, p.safety_radius_m);
   rp.depth = recon::parse_prior_depth(p.prior_depth);
   rp.sparse.seed = p.seed;
+  rp.sparse.edge_fill = recon::parse_edge_fill(p.recon_edge_fill);
   rp.seed = p.seed;
   rp.follower_lag_s = p.follower_lag_s;
   rp.tsdf.voxel_size_m = p.voxel_m;
@@ -763,7 +768,7 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   const sim::RayCaster world(world_mesh);
 
   // ---- Recon and prior map (what an operator knows: the area, the ground, the top).
-  const recon::Area area = mission_area(world_mesh);
+  const recon::Area area = mission_area(world_mesh, p.recon_survey_margin_m);
   const recon::ReconRunParams rp = recon_run_params(p, world_mesh);
   auto t0 = Clock::now();
   {

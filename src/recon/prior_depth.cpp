@@ -15,6 +15,12 @@ PriorDepth parse_prior_depth(const std::string& text) {
   throw InputError("--prior-depth '" + text + "': expected gt or completed");
 }
 
+EdgeFill parse_edge_fill(const std::string& text) {
+  if (text == "foreground") return EdgeFill::Foreground;
+  if (text == "nearest") return EdgeFill::Nearest;
+  throw InputError("edge fill '" + text + "': expected foreground or nearest");
+}
+
 std::vector<std::uint8_t> textured_image(const sim::DepthFrame& frame) {
   std::vector<std::uint8_t> img(frame.intrinsics.pixels(), 0);
   const Vec3f sun = Vec3f(0.45f, -0.45f, 0.77f).normalized();
@@ -167,7 +173,10 @@ sim::DepthFrame complete_depth(const sim::DepthFrame& frame, const std::vector<s
     const SparsePoint &a = points[ia], &b = points[ib], &c = points[ic];
     const float ia_z = 1.f / a.depth_m, ib_z = 1.f / b.depth_m, ic_z = 1.f / c.depth_m;
     const float lo = std::min({ia_z, ib_z, ic_z}), hi = std::max({ia_z, ib_z, ic_z});
-    if ((hi - lo) / hi > params.discontinuity) continue;
+    // Across a discontinuity: the nearest fill stays, or the foreground (the greatest inverse
+    // depth) fills the triangle.
+    const bool edge = (hi - lo) / hi > params.discontinuity;
+    if (edge && params.edge_fill == EdgeFill::Nearest) continue;
     const float det = (b.v - c.v) * (a.u - c.u) + (c.u - b.u) * (a.v - c.v);
     if (std::abs(det) < 1e-6f) continue;
     const int u0 = std::max(0, static_cast<int>(std::floor(std::min({a.u, b.u, c.u}))));
@@ -182,7 +191,7 @@ sim::DepthFrame complete_depth(const sim::DepthFrame& frame, const std::vector<s
         const float l2 = 1.f - l0 - l1;
         if (l0 < -1e-4f || l1 < -1e-4f || l2 < -1e-4f) continue;
         out.depth_m[static_cast<std::size_t>(v) * w + u] =
-            1.f / (l0 * ia_z + l1 * ib_z + l2 * ic_z);
+            edge ? 1.f / hi : 1.f / (l0 * ia_z + l1 * ib_z + l2 * ic_z);
       }
     }
   }

@@ -31,6 +31,11 @@ inline Prior recon_prior(const scene::TriangleMesh& mesh, double voxel_m, int dr
   // slanted edges there make parts of them look frontally seen (analysis false negatives; see
   // the issue-5 notes).
   p.grid.lanes_for_resolution = false;
+  // And the completion's nearest fill across depth edges (the default until session 14). With the
+  // foreground fill the recon carves less free space beside the bunker's raised block and the
+  // bridge's deck, so fewer voxels under them border it: 28 accessible unobserved under the block
+  // (30 asked) and 85 under the deck (100 asked), though all of both remain targets.
+  p.sparse.edge_fill = recon::EdgeFill::Nearest;
   recon::ReconRun run = recon::run_recon(world, area, drones, p);
   Prior prior;
   prior.range_m = run.plan.range_m;

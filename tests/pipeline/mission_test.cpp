@@ -7,6 +7,7 @@
 #include <sweepmap/pipeline/mission.hpp>
 #include <sweepmap/pipeline/plan_file.hpp>
 #include <sweepmap/scene/load.hpp>
+#include <sweepmap/scene/procedural.hpp>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -188,9 +189,12 @@ TEST(Mission, GapViewsAddCoverageSafely) {
 // are not flown; the mission gets shorter for little coverage, and stays safe.
 TEST(Mission, RedundantSweepsAreLeftOut) {
   const auto scene = scene::load_scene(test::data_dir() / "scenes" / "bunker.obj");
+  // Surveyed to the box's edge only: with the default 10 m margin no sweep of the bunker at this
+  // voxel size is redundant (5 flown either way); without it 3 are.
   PipelineParams all = quick();
+  all.recon_survey_margin_m = 0.0;
   all.prune_unique_fraction = 0.0;
-  PipelineParams pruned = quick();
+  PipelineParams pruned = all;
   pruned.prune_unique_fraction = 0.25;
   const MissionResult a = Mission(all, true).run(scene.mesh);
   const MissionResult b = Mission(pruned, true).run(scene.mesh);
@@ -241,7 +245,8 @@ TEST(Mission, CoverChoosesFewerTasksAndStaysSafe) {
 // A second round plans on the map updated with round 1's photos. The update puts back every
 // surface the map held (at a sweep's close range the photos' completed depth carves most of them
 // to free): without that, round 2 on the bunker flew 64 samples inside the safety radius. On
-// gas_station it also looks under the canopy and beside the pumps, which the recon could not.
+// gas_station it also looks under the canopy and beside the pumps, which the recon could not
+// (79.1 → 81.6 %; 5 points and more before round 1 viewed the outer walls from the survey margin).
 TEST(Mission, SecondRoundIsSafeAndSeesWhatTheReconMissed) {
   struct Case {
     std::filesystem::path scene;
@@ -249,7 +254,7 @@ TEST(Mission, SecondRoundIsSafeAndSeesWhatTheReconMissed) {
   };
   for (const Case& c :
        {Case{test::data_dir() / "scenes" / "bunker.obj", 0.0},
-        Case{test::shared_dir() / "data" / "meshes" / "gas_station" / "gas_station.dae", 0.05}}) {
+        Case{test::shared_dir() / "data" / "meshes" / "gas_station" / "gas_station.dae", 0.02}}) {
     SCOPED_TRACE(c.scene.string());
     const auto scene = scene::load_scene(c.scene);
     PipelineParams p = four_drones();
@@ -288,6 +293,37 @@ TEST(Mission, CastlePriorFromFarDepthStaysSafe) {
   expect_safe(r);
 }
 
+// A building whose west wall stands 2 m inside the scene's box under a 1 m eave, as
+// gas_station's outer walls do (2.3 m inside theirs): a view of the wall stands outside the box,
+// in air the recon sees only when it surveys past the box (PipelineParams::recon_survey_margin_m).
+TEST(Mission, SurveyMarginLetsTheWallAtTheBoxsEdgeBeSeen) {
+  scene::TriangleMesh mesh;
+  scene::add_ground(mesh, {-15, -15, 0}, {15, 15, 0});
+  scene::add_box(mesh, {-13, -6, 0}, {-5, 6, 2.8});
+  scene::add_box(mesh, {-14, -7, 2.8}, {-4, 7, 3.2});  // the roof, 1 m over the walls
+  EXPECT_EQ(mission_area(mesh, 10.0).min_xy.x(), mission_area(mesh).min_xy.x() - 10.0);
+  EXPECT_EQ(mission_area(mesh, 10.0).max_xy.y(), mission_area(mesh).max_xy.y() + 10.0);
+  auto west_wall = [&](double margin) {
+    PipelineParams p = quick();
+    p.voxel_m = 0.2;  // gas_station's
+    p.recon_survey_margin_m = margin;
+    const MissionResult r = Mission(p, true).run(mesh);
+    expect_safe(r);
+    std::size_t n = 0, covered = 0;
+    for (std::size_t i = 0; i < r.scores.sample_points.size(); ++i) {
+      const auto& s = r.scores.sample_points[i];
+      if (std::abs(s.normal.x()) < 0.9f || std::abs(s.position.x() + 13.f) > 0.05f) continue;
+      ++n;
+      covered += r.scores.detail.covered[i];
+    }
+    EXPECT_GT(n, 100u);
+    return static_cast<double>(covered) / std::max<std::size_t>(n, 1);
+  };
+  const double without = west_wall(0.0), with = west_wall(10.0);
+  EXPECT_GT(with, 0.6) << "without the margin " << without;
+  EXPECT_GT(with, without + 0.2);
+}
+
 TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
   const PipelineParams defaults;
   const PipelineParams back = parse_params_json(dump_params_json(defaults), "dump");
@@ -310,6 +346,8 @@ TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
   expect_error(R"({"drones": 2.5})", "drones");
   expect_error(R"({"gsd_m": "fine"})", "gsd_m");
   expect_error(R"({"recon": {"prior_depth": "lidar"}})", "recon.prior_depth");
+  expect_error(R"({"recon": {"edge_fill": "background"}})", "recon.edge_fill");
+  expect_error(R"({"recon": {"survey_margin_m": -5}})", "recon.survey_margin_m");
   expect_error(R"({"plan": {"task_selection": "best"}})", "plan.task_selection");
   expect_error(R"({"plan": {"round_hold_every_frames": -1}})", "plan.round_hold_every_frames");
   expect_error(R"({"plan": {"view_lift_step_deg": 45}})", "plan.view_lift_step_deg");

@@ -36,6 +36,22 @@ ErrorStats compare(const sim::DepthFrame& gt, const sim::DepthFrame& c) {
   return s;
 }
 
+// Completed pixels deeper than the truth by more than `by`: rays that would carve free space
+// behind the surface they saw; `facade` counts those on walls (|normal z| < 0.5) apart.
+struct Overshoot {
+  std::size_t all = 0, facade = 0;
+};
+Overshoot overshoot(const sim::DepthFrame& gt, const sim::DepthFrame& c, float by) {
+  Overshoot o;
+  for (std::size_t i = 0; i < gt.depth_m.size(); ++i) {
+    if (!std::isfinite(gt.depth_m[i]) || !std::isfinite(c.depth_m[i])) continue;
+    if (c.depth_m[i] <= gt.depth_m[i] + by) continue;
+    ++o.all;
+    o.facade += std::abs(gt.normal[i].z()) < 0.5f;
+  }
+  return o;
+}
+
 TEST(PriorDepth, PlaneIsCompletedWithinTheNoise) {
   scene::TriangleMesh plane;
   scene::add_ground(plane, {-200, -200, 0}, {200, 200, 0});
@@ -71,7 +87,14 @@ TEST(PriorDepth, BoxSceneErrorIsBoundedAndSkyStaysEmpty) {
   EXPECT_EQ(s.phantom, 0u);
   EXPECT_GT(s.valid_fraction, 0.95);
   EXPECT_LT(s.median_m, 0.3);
-  EXPECT_LT(s.p90_m, 4.0);                // depth edges (ranges to 60 m) are where completion errs
+  // Depth edges (ranges to 60 m) are where completion errs; the foreground fill errs towards the
+  // camera there, the nearest fill less often but either way.
+  EXPECT_LT(s.p90_m, 6.0);
+  SparseDepthParams nearest_fill;
+  nearest_fill.edge_fill = EdgeFill::Nearest;
+  const auto nearest = prior_depth(gt, PriorDepth::Completed, nearest_fill, 3);
+  EXPECT_LT(compare(gt, nearest).p90_m, 4.0);
+  EXPECT_LT(overshoot(gt, completed, 2.f).all, overshoot(gt, nearest, 2.f).all);
   EXPECT_TRUE(completed.normal.empty());  // nothing of the rendering but depth is passed on
   const auto same = prior_depth(gt, PriorDepth::Completed, {}, 3);
   EXPECT_EQ(same.depth_m, completed.depth_m);  // deterministic for a seed
@@ -79,6 +102,34 @@ TEST(PriorDepth, BoxSceneErrorIsBoundedAndSkyStaysEmpty) {
   EXPECT_EQ(exact.depth_m, gt.depth_m);
   EXPECT_EQ(parse_prior_depth("gt"), PriorDepth::GroundTruth);
   EXPECT_THROW(parse_prior_depth("dense"), InputError);
+}
+
+// A nadir photo of a 16 m building 13 m to the side, as the recon takes them: its facade is seen
+// at a grazing angle, with few corners on it, inside triangles that join the roof's edge and the
+// ground. The nearest fill gives many of its pixels the ground's depth: rays that carve through
+// the facade into the building (on the bundled city the prior lost 3 m of a building that way
+// and a transit flew 1.26 m from its wall). The foreground fill gives far fewer.
+TEST(PriorDepth, ForegroundFillDoesNotCarveThroughAFacade) {
+  scene::TriangleMesh city;
+  scene::add_ground(city, {-100, -100, 0}, {100, 100, 0});
+  scene::add_box(city, {-20, -10, 0}, {-5, 10, 16});
+  const sim::RayCaster caster(city);
+  sim::CameraPose pose;
+  pose.position_m = Vec3d(8.0, 0.5, 35.0);
+  pose.gimbal_pitch_deg = -90.0;
+  const auto gt = sim::render(caster, {}, pose);
+  auto with = [&](EdgeFill fill) {
+    SparseDepthParams p;
+    p.edge_fill = fill;
+    return overshoot(gt, prior_depth(gt, PriorDepth::Completed, p, 5), 2.f);
+  };
+  const Overshoot nearest = with(EdgeFill::Nearest), foreground = with(EdgeFill::Foreground);
+  EXPECT_GT(nearest.facade, 2000u);
+  EXPECT_LT(foreground.facade, nearest.facade / 3);
+  EXPECT_LT(foreground.all, nearest.all / 3);
+  EXPECT_EQ(parse_edge_fill("nearest"), EdgeFill::Nearest);
+  EXPECT_EQ(parse_edge_fill("foreground"), EdgeFill::Foreground);
+  EXPECT_THROW(parse_edge_fill("background"), InputError);
 }
 
 }  // namespace

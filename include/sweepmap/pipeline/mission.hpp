@@ -86,14 +86,16 @@ class Mission {
 /// voxel size) for a scene whose larger horizontal extent is `extent_m`.
 PipelineParams resolve_params(PipelineParams params, double extent_m);
 
-/// The operator's area for a scene: its bounding box in x/y, its ground height and its top
-/// (mesh-local frame) — what Mission::run flies its recon over.
-recon::Area mission_area(const scene::TriangleMesh& mesh);
+/// The operator's area for a scene: its bounding box in x/y grown by `survey_margin_m` on every
+/// side (PipelineParams::recon_survey_margin_m), its ground height and its top (mesh-local frame)
+/// — what Mission::run flies its recon over.
+recon::Area mission_area(const scene::TriangleMesh& mesh, double survey_margin_m = 0.0);
 
-/// The analysis parameters planning uses (ours and the baselines): θ_t, R, the area less a
-/// border (the mesh's cut-off edges, where the ground simply ends, are not surfaces anyone asked
-/// to see), and the same border around the columns the recon saw free down to the ground, where
-/// the scene's ground ends inside the area (AnalysisParams::open_floor_z_m).
+/// The analysis parameters planning uses (ours and the baselines): θ_t, R, the surveyed area less
+/// a border (with no survey margin that keeps out the mesh's cut-off edges, where the ground simply
+/// ends; with one they lie inside and get views like any wall), and the same border around the
+/// columns the recon saw free down to the ground, where the scene's ground ends inside the area
+/// (AnalysisParams::open_floor_z_m).
 analysis::AnalysisParams analysis_params_for(const PipelineParams& params, const recon::Area& area);
 
 /// The parameters planning uses on `run`'s prior: when descent layers were flown, the planning

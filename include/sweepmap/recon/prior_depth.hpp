@@ -3,7 +3,8 @@
 /// Depth for the prior map that is *not* the ground truth (DESIGN §2 Recon flight): sparse
 /// points like a SLAM front end (Shi–Tomasi corners of the camera image), with range-dependent
 /// noise, completed densely by a classical method (Delaunay interpolation of inverse depth in the
-/// image, nearest fill across depth discontinuities and outside the points' hull). Pixels the
+/// image; across depth discontinuities the foreground's depth, or the nearest point's, as
+/// SparseDepthParams::edge_fill says; nearest fill outside the points' hull). Pixels the
 /// image shows as sky (nothing hit) stay empty. The result carries depth only: normals and
 /// triangle ids of the rendering are not passed on.
 
@@ -18,12 +19,29 @@ enum class PriorDepth { GroundTruth, Completed };
 /// "gt" or "completed"; throws InputError otherwise.
 PriorDepth parse_prior_depth(const std::string& text);
 
+/// What the completion puts inside a Delaunay triangle whose corners lie at very different depths
+/// (a roof's corner and the ground's beyond its edge).
+enum class EdgeFill {
+  /// The nearest corner's depth (nearest fill): a roof's pixels near its edge can take the
+  /// ground's depth, so their rays carve free space through the building behind the edge. On the
+  /// bundled city, with the recon grown by 6 m, that moved a facade 3 m inwards in the prior and a
+  /// transit flew 1.26 m from it (radius 2 m).
+  Nearest,
+  /// The corner nearest the camera (a foreground fill): no ray ends behind a surface the sparse
+  /// points saw, so the prior never carves a building's inside; the cost is a thin skirt at the
+  /// roof's height past its edge, which other frames' rays to the ground carve again.
+  Foreground,
+};
+/// "foreground" or "nearest"; throws InputError otherwise.
+EdgeFill parse_edge_fill(const std::string& text);
+
 struct SparseDepthParams {
   int max_points = 480;           ///< corners per frame (at most; 10 per grid cell)
   double quality = 0.01;          ///< Shi–Tomasi quality level (fraction of the best corner)
   double min_distance_px = 12.0;  ///< between corners
   double noise_per_m2 = 2e-4;     ///< σ = noise_per_m2 · range² (metres)
   double discontinuity = 0.15;    ///< relative inverse-depth spread that marks an edge
+  EdgeFill edge_fill = EdgeFill::Foreground;  ///< inside triangles across an edge
   std::uint64_t seed = 1;
 };
 
