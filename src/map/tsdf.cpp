@@ -473,7 +473,8 @@ class ReachTiles {
             const float* rx2_row = rx2s.data() + u0;
             int i = 0;
             for (; i + 4 <= n; i += 4) {
-              const F4 z = simd::load(row + i), rx2 = simd::load(rx2_row + i);
+              // A free-only pixel (negative depth −d) bounds like a hit at d.
+              const F4 z = simd::abs(simd::load(row + i)), rx2 = simd::load(rx2_row + i);
               const F4 range2 = z * z * (rx2 + ry2v);  // +inf when no hit
               const M4 positive = z > zero4;
               const M4 hit = positive & (range2 <= hit_limit4);
@@ -482,7 +483,7 @@ class ReachTiles {
               a.zmax4 = simd::max(a.zmax4, simd::select(hit, z, neg_inf4));
             }
             for (; i < n; ++i) {
-              const float z = row[i];
+              const float z = std::abs(row[i]);
               const float range2 = z * z * (rx2_row[i] + ry2);  // +inf when no hit
               const bool hit = z > 0.f && range2 <= hit_limit;
               const bool sure_hit = z > 0.f && range2 <= miss_limit;
@@ -524,7 +525,7 @@ class ReachTiles {
             for (int v = v0; v < v1; ++v) {
               const float ry = (v + 0.5f - s.cy) * inv_fy, ry2 = ry * ry + 1.f;
               for (int u = u0; u < u1; ++u) {
-                const float z = s.depth[static_cast<std::size_t>(v) * w + u];
+                const float z = std::abs(s.depth[static_cast<std::size_t>(v) * w + u]);
                 const float rx = rxs[static_cast<std::size_t>(u)];
                 if (z > 0.f && z * z * (rx * rx + ry2) <= miss_limit) continue;
                 const double reach = no_hit_reach(rx, ry);
@@ -1271,10 +1272,15 @@ std::size_t integrate_block(const FrameSetup& s, const BlockCandidate& cand, dou
         const M4 hit = (zmv > zero) & (hit_range <= max_range_v);
         const F4 sdf = (zmv - cz) * to_range;
         const M4 free_hit = hit & carve_m & (sdf >= tau_v);
+        // A free-only pixel (depth −d: free space to d, no surface seen there) carves like a hit
+        // at d and puts no band.
+        const M4 free_only = zmv < zero;
+        const M4 free_short = free_only & carve_m & ((zero - zmv) * to_range <= max_range_v) &
+                              ((zero - zmv - cz) * to_range >= tau_v);
         // Rays with no hit carve down to the stated floor, or within the plain no-hit range.
-        const M4 free_miss = simd::and_not(above_floor_m | (rvs <= no_hit_v), hit);
+        const M4 free_miss = simd::and_not(above_floor_m | (rvs <= no_hit_v), hit | free_only);
         const M4 band = simd::and_not(hit & (sdf >= neg_tau_v) & (sdf <= tau_v), free_hit);
-        const unsigned free_mask = valid_mask & simd::bits(free_hit | free_miss);
+        const unsigned free_mask = valid_mask & simd::bits(free_hit | free_miss | free_short);
         const unsigned band_mask = valid_mask & simd::bits(band);
         if (!(free_mask | band_mask)) continue;
         directions(rvs, dx, dy, dz, wts);

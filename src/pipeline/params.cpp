@@ -50,7 +50,7 @@ const std::vector<Field>& fields() {
       {"recon.speed_mps", &P::recon_speed_mps, 0.1, 30},
       {"recon.accel_mps2", &P::recon_accel_mps2, 0.05, 20},
       {"recon.prior_depth", &P::prior_depth, 0, 0, {"completed", "gt"}},
-      {"recon.edge_fill", &P::recon_edge_fill, 0, 0, {"foreground", "nearest"}},
+      {"recon.edge_fill", &P::recon_edge_fill, 0, 0, {"foreground", "free", "nearest"}},
       {"recon.survey_margin_m", &P::recon_survey_margin_m, 0, 100},
       {"recon.max_range_m", &P::recon_max_range_m, 0, 1e4},
       {"recon.descent_layers", &P::recon_descent_layers, 0, 20},

@@ -18,7 +18,8 @@ PriorDepth parse_prior_depth(const std::string& text) {
 EdgeFill parse_edge_fill(const std::string& text) {
   if (text == "foreground") return EdgeFill::Foreground;
   if (text == "nearest") return EdgeFill::Nearest;
-  throw InputError("edge fill '" + text + "': expected foreground or nearest");
+  if (text == "free") return EdgeFill::Free;
+  throw InputError("edge fill '" + text + "': expected foreground, free or nearest");
 }
 
 std::vector<std::uint8_t> textured_image(const sim::DepthFrame& frame) {
@@ -191,14 +192,16 @@ sim::DepthFrame complete_depth(const sim::DepthFrame& frame, const std::vector<s
         const float l2 = 1.f - l0 - l1;
         if (l0 < -1e-4f || l1 < -1e-4f || l2 < -1e-4f) continue;
         out.depth_m[static_cast<std::size_t>(v) * w + u] =
-            edge ? 1.f / hi : 1.f / (l0 * ia_z + l1 * ib_z + l2 * ic_z);
+            !edge ? 1.f / (l0 * ia_z + l1 * ib_z + l2 * ic_z)
+                  : (params.edge_fill == EdgeFill::Free ? -1.f / hi : 1.f / hi);
       }
     }
   }
   // The sky stays empty: the camera sees that nothing is there.
   for (std::size_t i = 0; i < out.depth_m.size(); ++i) {
     if (image[i] == 0) out.depth_m[i] = inf;
-    out.triangle[i] = std::isfinite(out.depth_m[i]) ? 0u : sim::kNoHit;
+    // Free-only pixels (negative) saw no surface.
+    out.triangle[i] = std::isfinite(out.depth_m[i]) && out.depth_m[i] > 0.f ? 0u : sim::kNoHit;
   }
   return out;
 }

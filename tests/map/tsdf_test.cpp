@@ -232,6 +232,42 @@ TEST(Tsdf, NoHitRaysCarveDownToTheStatedFloor) {
   }
 }
 
+// A free-only pixel (depth stored negative, −d: what recon::EdgeFill::Free gives where the
+// completion cannot tell which side of a depth edge a pixel is on) carves free space to d and puts
+// no surface there; the floor for rays with no hit does not apply to it.
+TEST(Tsdf, FreeOnlyPixelsCarveToTheirDepthAndPutNoSurface) {
+  const double v = 0.1;
+  const scene::TriangleMesh wall = test::make_wall(kWallX, 20.0);
+  const sim::RayCaster caster(wall);
+  TsdfParams p = params(v);
+  p.no_hit_floor_z_m = -5.0;
+  TsdfMap map(p);
+  sim::DepthFrame frame = sim::render(caster, {}, look_from({0, 0, 0}, {1, 0, 0}));
+  for (float& z : frame.depth_m)
+    if (std::isfinite(z)) z = -z;
+  map.integrate(frame);
+  const double tau = map.params().truncation_m();
+  for (const Vec3d& q :
+       {Vec3d(1.0, 0, 0), Vec3d(5.0, 1.0, 0.5), Vec3d(kWallX - tau - 2 * v, 0, 0)}) {
+    const TsdfVoxel* vox = map.observed_voxel_at(q);
+    ASSERT_NE(vox, nullptr) << q.transpose();
+    EXPECT_GT(vox->distance_m, v) << q.transpose();
+  }
+  // No surface anywhere (the band is not written), and nothing behind the depth is carved.
+  std::size_t surface = 0;
+  for_each_crossing(map, [&](const Vec3d&, int) { ++surface; });
+  EXPECT_EQ(surface, 0u);
+  for (const Vec3d& q :
+       {Vec3d(kWallX + 0.05, 0, 0), Vec3d(kWallX + 1.0, 0, 0), Vec3d(kWallX + 3.0, 1.0, -1.0)})
+    EXPECT_EQ(map.observed_voxel_at(q), nullptr) << q.transpose();
+  // The same frame with its depths kept positive: a wall.
+  TsdfMap seen(p);
+  integrate_views(seen, wall, {look_from({0, 0, 0}, {1, 0, 0})});
+  std::size_t crossings = 0;
+  for_each_crossing(seen, [&](const Vec3d&, int) { ++crossings; });
+  EXPECT_GT(crossings, 100u);
+}
+
 TEST(Tsdf, SphereZeroCrossingWithinHalfAVoxel) {
   const double v = 0.1, r = 2.0;
   const Vec3d c(3.0, -1.0, 4.0);

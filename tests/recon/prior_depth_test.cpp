@@ -127,6 +127,23 @@ TEST(PriorDepth, ForegroundFillDoesNotCarveThroughAFacade) {
   EXPECT_GT(nearest.facade, 2000u);
   EXPECT_LT(foreground.facade, nearest.facade / 3);
   EXPECT_LT(foreground.all, nearest.all / 3);
+  // The free fill: the same pixels carve to the foreground's depth, stored negative (no surface),
+  // and are left out of the frame's hits.
+  const Overshoot free_fill = with(EdgeFill::Free);
+  EXPECT_LE(free_fill.all, foreground.all);
+  SparseDepthParams fp;
+  fp.edge_fill = EdgeFill::Free;
+  const auto freed = prior_depth(gt, PriorDepth::Completed, fp, 5);
+  std::size_t free_only = 0, free_beyond = 0;
+  for (std::size_t i = 0; i < freed.depth_m.size(); ++i) {
+    if (!(freed.depth_m[i] < 0.f)) continue;
+    ++free_only;
+    EXPECT_EQ(freed.triangle[i], sim::kNoHit);
+    free_beyond += std::isfinite(gt.depth_m[i]) && -freed.depth_m[i] > gt.depth_m[i] + 2.f;
+  }
+  EXPECT_GT(free_only, 1000u);
+  EXPECT_LE(free_beyond + free_fill.all, foreground.all);  // it carves no deeper
+  EXPECT_EQ(parse_edge_fill("free"), EdgeFill::Free);
   EXPECT_EQ(parse_edge_fill("nearest"), EdgeFill::Nearest);
   EXPECT_EQ(parse_edge_fill("foreground"), EdgeFill::Foreground);
   EXPECT_THROW(parse_edge_fill("background"), InputError);

@@ -36,7 +36,8 @@ struct PipelineParams {
   double recon_speed_mps = 5.0, recon_accel_mps2 = 2.0;
   std::string prior_depth = "completed";  ///< "completed" or "gt"
   /// Inside the completion's triangles across a depth edge: "foreground" (the corner nearest the
-  /// camera) or "nearest" (the nearest corner; recon::EdgeFill).
+  /// camera), "free" (free space to that depth, no surface) or "nearest" (the nearest corner;
+  /// recon::EdgeFill).
   std::string recon_edge_fill = "foreground";
   /// The recon surveys the scene's box grown by this on every side, m, so that the prior knows the
   /// air beside the box's edges, where the views of its outer walls stand (mission_area). With 0

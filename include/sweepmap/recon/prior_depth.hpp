@@ -31,8 +31,12 @@ enum class EdgeFill {
   /// points saw, so the prior never carves a building's inside; the cost is a thin skirt at the
   /// roof's height past its edge, which other frames' rays to the ground carve again.
   Foreground,
+  /// Free space to the foreground corner's depth and no surface: the pixel's depth is stored
+  /// negative (−d), which map::TsdfMap::integrate carves to d without a surface band. As safe as
+  /// the foreground fill, without its skirt.
+  Free,
 };
-/// "foreground" or "nearest"; throws InputError otherwise.
+/// "foreground", "free" or "nearest"; throws InputError otherwise.
 EdgeFill parse_edge_fill(const std::string& text);
 
 struct SparseDepthParams {
