@@ -7,6 +7,7 @@
 #include <sweepmap/eval/top_view.hpp>
 #include <sweepmap/io/atomic_file.hpp>
 #include <sweepmap/map/map_file.hpp>
+#include <sweepmap/pipeline/mission.hpp>
 #include <sweepmap/recon/run.hpp>
 #include <sweepmap/scene/stats.hpp>
 #include <sweepmap/version.hpp>
@@ -28,6 +29,8 @@ struct ReconArgs {
   double turn_radius = recon::ReconParams{}.max_turn_radius_m;
   double area_margin = recon::ReconParams{}.area_margin_m;
   std::string prior_depth = "completed";
+  std::string edge_fill = PipelineParams{}.recon_edge_fill;
+  double survey_margin = PipelineParams{}.recon_survey_margin_m;
   std::string out = "recon";
   std::uint64_t seed = 1;
 };
@@ -42,14 +45,19 @@ int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
     throw InputError("--voxel " + std::to_string(args.voxel) + ": must be in (0, 5] m");
   }
   const recon::PriorDepth mode = recon::parse_prior_depth(args.prior_depth);
+  const recon::EdgeFill edge_fill = recon::parse_edge_fill(args.edge_fill);
+  if (!(args.survey_margin >= 0.0 && args.survey_margin <= 100.0)) {
+    throw InputError("--survey-margin " + std::to_string(args.survey_margin) +
+                     ": must be in [0, 100] m");
+  }
   const auto loaded = scene::load_scene(args.scene.path, args.scene.options());
   io::ensure_output_dir(args.out);
   const auto& mesh = loaded.mesh;
   const auto stats = scene::compute_stats(mesh);
 
-  // What an operator knows: the area (the scene's bounding box), the ground and the top.
-  const recon::Area area =
-      recon::area_from_bounds(stats.bounds_local, stats.ground_height_m - mesh.origin_m.z());
+  // What an operator knows: the area (the scene's bounding box, grown by the survey margin as
+  // `sweepmap plan` flies it), the ground and the top.
+  const recon::Area area = mission_area(mesh, args.survey_margin);
 
   recon::ReconRunParams p;
   p.grid.gsd_m = args.gsd;
@@ -59,6 +67,7 @@ int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
   p.depth = mode;
   p.seed = args.seed;
   p.sparse.seed = args.seed;
+  p.sparse.edge_fill = edge_fill;
   p.tsdf.voxel_size_m =
       args.voxel > 0.0 ? args.voxel : recon::default_voxel_m(stats.bounds_local.size().maxCoeff());
 
@@ -99,6 +108,8 @@ int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
   j["coverage_recon"] = coverage.fraction();
   j["samples"] = samples.size();
   j["prior_depth"] = args.prior_depth;
+  j["edge_fill"] = args.edge_fill;
+  j["survey_margin_m"] = args.survey_margin;
   j["voxel_m"] = p.tsdf.voxel_size_m;
   j["gsd_m"] = args.gsd;
   j["altitude_m"] = run.plan.altitude_m + mesh.origin_m.z();
@@ -169,6 +180,13 @@ const Registrar reg{
            ->capture_default_str();
        cmd->add_option("--prior-depth", a->prior_depth,
                        "gt (rendered depth) or completed (sparse + completion)")
+           ->capture_default_str();
+       cmd->add_option("--edge-fill", a->edge_fill,
+                       "inside the completion's triangles across a depth edge: foreground, free "
+                       "or nearest")
+           ->capture_default_str();
+       cmd->add_option("--survey-margin", a->survey_margin,
+                       "the grid surveys the scene's box grown by this on every side, m")
            ->capture_default_str();
        cmd->add_option("--out", a->out, "output directory")->capture_default_str();
        cmd->add_option("--seed", a->seed, "random seed")->capture_default_str();

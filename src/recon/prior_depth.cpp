@@ -19,7 +19,8 @@ EdgeFill parse_edge_fill(const std::string& text) {
   if (text == "foreground") return EdgeFill::Foreground;
   if (text == "nearest") return EdgeFill::Nearest;
   if (text == "free") return EdgeFill::Free;
-  throw InputError("edge fill '" + text + "': expected foreground, free or nearest");
+  throw InputError("edge fill (--edge-fill, recon.edge_fill) '" + text +
+                   "': expected foreground, free or nearest");
 }
 
 std::vector<std::uint8_t> textured_image(const sim::DepthFrame& frame) {

@@ -51,6 +51,15 @@ TEST(Cli, BadInputExitsTwoWithOneLine) {
   EXPECT_EQ(run_cli("render " + bunker() + " --at 1,2").exit_code, 2);
   EXPECT_EQ(run_cli("render " + bunker() + " --at 1,2,x").exit_code, 2);
   EXPECT_EQ(run_cli("sample " + bunker() + " --density -1").exit_code, 2);
+  const auto margin =
+      run_cli("recon " + bunker() + " --survey-margin -3 --out " + (dir / "recon").string());
+  EXPECT_EQ(margin.exit_code, 2);
+  EXPECT_NE(margin.output.find("--survey-margin"), std::string::npos) << margin.output;
+  const auto fill =
+      run_cli("recon " + bunker() + " --edge-fill back --out " + (dir / "recon").string());
+  EXPECT_EQ(fill.exit_code, 2);
+  EXPECT_NE(fill.output.find("--edge-fill"), std::string::npos) << fill.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "recon"));  // nothing written
   EXPECT_EQ(run_cli("frobnicate").exit_code, 2);
   EXPECT_EQ(run_cli("").exit_code, 2);
 }

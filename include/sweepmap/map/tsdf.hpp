@@ -116,7 +116,10 @@ class TsdfMap {
   /// Offset from the map's frame to the scene file's frame (add it), as scene::TriangleMesh.
   Vec3d origin_m = Vec3d::Zero();
 
-  /// Projective integration of a depth frame with its pose (map frame).
+  /// Projective integration of a depth frame with its pose (map frame). A pixel's depth d > 0 is
+  /// a hit (free space before it, the truncation band around it); +inf or NaN is no hit (free
+  /// space to the no-hit range or the floor); −d is free space to d and no surface
+  /// (recon::EdgeFill::Free).
   IntegrationStats integrate(const sim::DepthFrame& frame);
   /// Grouped-ray integration of points seen from sensor origins: `origins` has one entry per
   /// point or a single entry for all. `normals` (optional, one per point) feed the best-view

@@ -41,9 +41,9 @@ struct PipelineParams {
   std::string recon_edge_fill = "foreground";
   /// The recon surveys the scene's box grown by this on every side, m, so that the prior knows the
   /// air beside the box's edges, where the views of its outer walls stand (mission_area). With 0
-  /// (before session 14) gas_station's outer walls,
-  /// 2.3 m inside its box, had no admissible view: seeds 1-4 at K = 4 covered 63.3 %, 10 m
-  /// 79.4 % (both with the foreground fill).
+  /// (before session 14) gas_station's outer walls, 2.3 m inside its box under a 1 m eave, had no
+  /// admissible view: seeds 1-4 at K = 4 covered 63.3 %, with 10 m 79.4 % (both with the
+  /// foreground fill).
   double recon_survey_margin_m = 10.0;
   /// Depth beyond this range does not enter the prior, m; 0: 2 R (44.8 m by default). Farther
   /// depth is too wrong to plan near: with the recon 112 m above the castle's lowest ground, a

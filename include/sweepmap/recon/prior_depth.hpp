@@ -22,13 +22,14 @@ PriorDepth parse_prior_depth(const std::string& text);
 /// What the completion puts inside a Delaunay triangle whose corners lie at very different depths
 /// (a roof's corner and the ground's beyond its edge).
 enum class EdgeFill {
-  /// The nearest corner's depth (nearest fill): a roof's pixels near its edge can take the
-  /// ground's depth, so their rays carve free space through the building behind the edge. On the
-  /// bundled city, with the recon grown by 6 m, that moved a facade 3 m inwards in the prior and a
-  /// transit flew 1.26 m from it (radius 2 m).
+  /// The nearest corner's depth (nearest fill): pixels of a facade seen at a grazing angle can take
+  /// the ground's depth, so their rays carve free space through the facade into the building. On
+  /// the bundled city, with the recon grown by 6 m, that moved a facade 3 m inwards in the prior
+  /// and a transit flew 1.26 m from it (radius 2 m).
   Nearest,
-  /// The corner nearest the camera (a foreground fill): no ray ends behind a surface the sparse
-  /// points saw, so the prior never carves a building's inside; the cost is a thin skirt at the
+  /// The corner nearest the camera (a foreground fill): no pixel of such a triangle is completed
+  /// deeper than its nearest corner, so those rays do not carve through a facade (on one photo of a
+  /// 16 m block, 1 351 pixels more than 2 m too deep instead of 4 716); the cost is a skirt at the
   /// roof's height past its edge, which other frames' rays to the ground carve again.
   Foreground,
   /// Free space to the foreground corner's depth and no surface: the pixel's depth is stored
