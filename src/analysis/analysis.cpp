@@ -190,6 +190,7 @@ struct BlockResult {
   /// distance is within the surface gap (the orphans that can count; see add_orphans).
   std::vector<Vec3i> orphans;
   std::size_t no_normal = 0;
+  std::size_t shadowed = 0;
 };
 
 struct Context {
@@ -401,6 +402,26 @@ void add_border_orphans(const Context& c, const Neighbourhood& nb, const Vec3i& 
       }
 }
 
+/// The state of voxel g from the table (kMissing when its block was never allocated).
+std::uint8_t state_at(const BlockTable& t, const Vec3i& g) {
+  const std::int32_t k = t.find(map::block_of_voxel(g));
+  return k < 0 ? std::uint8_t{kMissing} : t.states[k][map::local_linear(g)];
+}
+
+/// Is unobserved voxel g in the shadow of a surface (AnalysisParams::shadow_depth_m): does its
+/// column, up through unobserved voxels only, reach an observed surface or inside voxel within
+/// shadow_depth_m?
+bool shadowed(const Context& c, const Vec3i& g) {
+  if (!(c.p.shadow_depth_m > 0.0)) return false;
+  const int steps = std::max(1, static_cast<int>(std::floor(c.p.shadow_depth_m / c.vs)));
+  for (int s = 1; s <= steps; ++s) {
+    const std::uint8_t st = state_at(*c.table, g + Vec3i(0, 0, s));
+    if (st == kOccupied) return true;
+    if (st == kFree) return false;
+  }
+  return false;
+}
+
 Scratch& thread_scratch() {
   thread_local Scratch s;
   return s;
@@ -533,7 +554,10 @@ void analyse_block(const Context& c, std::size_t k, BlockResult& out) {
             found = true;
           }
         }
-    if (!found || esdf_of(l + first) > c.gap_m || !in_region(c, g)) continue;
+    if (!found || !in_region(c, g)) continue;
+    // Near a surface the recon saw, or in the shadow of one.
+    const bool by_shadow = esdf_of(l + first) > c.gap_m;
+    if (by_shadow && !shadowed(c, g)) continue;
     // Its normal: towards the free voxels around it, over a (2r+1)³ window (the thesis: the mean
     // direction over N_26), which is far less noisy on a ragged carving boundary.
     Vec3f dir = Vec3f::Zero();
@@ -568,6 +592,7 @@ void analyse_block(const Context& c, std::size_t k, BlockResult& out) {
     }
     if (dir.squaredNorm() < 1e-12f) continue;
     out.entries.push_back({g, dir.normalized(), VoxelKind::Unobserved});
+    out.shadowed += by_shadow;
   }
 }
 
@@ -888,6 +913,7 @@ Analysis analyse(const map::TsdfMap& tsdf, const map::Esdf& esdf, const Analysis
     first[k + 1] = first[k] + results[k].entries.size();
     orphans.insert(orphans.end(), results[k].orphans.begin(), results[k].orphans.end());
     a.no_normal += results[k].no_normal;
+    a.shadowed += results[k].shadowed;
   }
   std::vector<Entry> entries;
   entries.reserve(first.back() + orphans.size());  // the orphans' entries come after

@@ -363,8 +363,9 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   r.analysis = analysis::analyse(recon.map, esdf, analysis_params_for(p, area));
   r.targets = analysis::targets_of(r.analysis);
   r.stage_seconds["analysis"] = since(t0);
-  say(quiet, "[analysis] %.0f targets of %.0f surface voxels\n",
-      static_cast<double>(r.targets.size()), static_cast<double>(r.analysis.surface));
+  say(quiet, "[analysis] %.0f targets (%.0f under shadows) of %.0f surface voxels\n",
+      static_cast<double>(r.targets.size()), static_cast<double>(r.analysis.shadowed),
+      static_cast<double>(r.analysis.surface));
 
   t0 = Clock::now();
   r.clustering = cluster::perception_dbscan(r.targets.positions, r.targets.normals, p.voxel_m);
@@ -697,6 +698,7 @@ analysis::AnalysisParams analysis_params_for(const PipelineParams& p, const reco
   // The recon's rays that hit nothing carve down to the area's ground height.
   ap.open_floor_z_m = area.ground_z_m;
   ap.open_column_border_m = border;
+  if (p.shadow_undersides) ap.shadow_depth_m = ap.range_m;
   return ap;
 }
 

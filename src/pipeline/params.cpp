@@ -68,6 +68,7 @@ const std::vector<Field>& fields() {
       {"plan.inflation_min_m", &P::plan_inflation_min_m, 0, 20},
       {"plan.sweep_inflation_voxels", &P::sweep_inflation_voxels, 0, 100},
       {"plan.gap_views", &P::gap_views},
+      {"plan.shadow_undersides", &P::shadow_undersides},
       {"plan.gap_view_min_gain", &P::gap_view_min_gain, 0, 1},
       {"plan.view_lift_step_deg", &P::view_lift_step_deg, 0, 30},
       {"plan.prune_unique_fraction", &P::prune_unique_fraction, 0, 1},

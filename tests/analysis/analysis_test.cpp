@@ -211,6 +211,54 @@ TEST(Analysis, TargetsWhereTheGroundEndsAreIgnored) {
   EXPECT_EQ(on.size() + on.beyond_edge, off.size());
 }
 
+TEST(Analysis, AirInAShellsShadowIsATargetDownToItsFloor) {
+  // A slab 12 m up, 16 × 16 m, over open ground. The nadir recon sees the ground under its
+  // edges obliquely and leaves its shadow unknown: a pyramid of air under the slab whose faces
+  // run down from its rim, most of them farther from any surface the recon saw than the surface
+  // gap (4 voxels), so only the rule for shadows makes them targets.
+  scene::TriangleMesh mesh;
+  scene::add_ground(mesh, {-30, -30, 0}, {30, 30, 0});
+  scene::add_box(mesh, {-8, -8, 12}, {8, 8, 12.5});
+  const test::Prior prior = test::recon_prior(mesh, 0.3, 1);
+  AnalysisParams p;
+  p.range_m = prior.range_m;
+  const Analysis off = analyse(*prior.tsdf, *prior.esdf, p);
+  p.shadow_depth_m = prior.range_m;
+  const Analysis on = analyse(*prior.tsdf, *prior.esdf, p);
+  const auto count = [](const Analysis& a) {
+    int deep = 0, outside = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      if (a.kinds[i] != VoxelKind::Unobserved) continue;
+      const Vec3d& q = a.positions[i];
+      // (The slab's voxels reach half a voxel or so past its rim.)
+      const bool under = std::abs(q.x()) < 9.0 && std::abs(q.y()) < 9.0 && q.z() < 12.0;
+      deep += under && q.z() > 1.5 && q.z() < 10.0;
+      outside += !under;
+    }
+    return std::pair{deep, outside};
+  };
+  const auto [deep_off, outside_off] = count(off);
+  const auto [deep_on, outside_on] = count(on);
+  EXPECT_LT(deep_off, 100) << "the surface gap alone keeps the shadow's faces out";
+  EXPECT_GT(deep_on, 500);
+  EXPECT_GT(deep_on, 5 * std::max(deep_off, 1));
+  // Nothing is added outside the shadow, and what the gap rule lists stays listed.
+  EXPECT_EQ(outside_on, outside_off);
+  EXPECT_EQ(on.well_observed, off.well_observed);
+  EXPECT_EQ(on.poorly_observed, off.poorly_observed);
+  // Their normals lead out of the shadow: down or out past the rim, never up into the slab.
+  int up = 0, n = 0;
+  for (std::size_t i = 0; i < on.size(); ++i) {
+    const Vec3d& q = on.positions[i];
+    if (on.kinds[i] != VoxelKind::Unobserved || std::abs(q.x()) > 8.5 || std::abs(q.y()) > 8.5 ||
+        q.z() < 1.5 || q.z() > 10.0)
+      continue;
+    ++n;
+    up += on.normals[i].z() > 0.3f;
+  }
+  EXPECT_LT(up, n / 20) << up << " of " << n;
+}
+
 TEST(Analysis, RejectsBadParameters) {
   const map::TsdfMap m;
   const map::Esdf e(m);

@@ -351,6 +351,7 @@ TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
   expect_error(R"({"plan": {"task_selection": "best"}})", "plan.task_selection");
   expect_error(R"({"plan": {"round_hold_every_frames": -1}})", "plan.round_hold_every_frames");
   expect_error(R"({"plan": {"view_lift_step_deg": 45}})", "plan.view_lift_step_deg");
+  expect_error(R"({"plan": {"shadow_undersides": "yes"}})", "plan.shadow_undersides");
   expect_error(R"({"plan": {"sweep_inflation_voxels": -1}})", "plan.sweep_inflation_voxels");
   expect_error("{not json", "JSON");
 }

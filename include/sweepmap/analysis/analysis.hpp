@@ -85,6 +85,13 @@ struct AnalysisParams {
   /// off.
   double open_floor_z_m = -std::numeric_limits<double>::infinity();
   double open_column_border_m = 0.0;
+  /// Shadows: a nadir recon leaves the air under an overhang, a canopy, a pipe or a rock shelf
+  /// unknown while it sees the ground around, and most of that shadow's boundary lies farther
+  /// from any surface it saw than `unobserved_surface_gap_voxels`. An accessible unobserved
+  /// voxel beyond the gap still counts when its column, up through unobserved voxels only,
+  /// reaches an observed surface or inside voxel within this height (m): the hidden surface is
+  /// in there, and views of the boundary look into it. Normals as for the others. 0: off.
+  double shadow_depth_m = 0.0;
   bool keep_well_observed = true;  ///< also list the well-observed surface voxels in the output
 };
 
@@ -98,8 +105,9 @@ struct Analysis {
   std::vector<VoxelKind> kinds;
 
   std::size_t surface = 0, well_observed = 0, poorly_observed = 0, unobserved = 0;
-  std::size_t free = 0;         ///< free voxels (4.3)
-  std::size_t no_normal = 0;    ///< surface voxels dropped: no ESDF normal
+  std::size_t free = 0;       ///< free voxels (4.3)
+  std::size_t no_normal = 0;  ///< surface voxels dropped: no ESDF normal
+  std::size_t shadowed = 0;   ///< unobserved voxels beyond the gap kept as shadow (shadow_depth_m)
   std::size_t beyond_edge = 0;  ///< floor voxels ignored along the open area (open_floor_z_m)
   double seconds = 0.0;         ///< wall time of analyse()
 

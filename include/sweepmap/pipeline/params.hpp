@@ -111,6 +111,9 @@ struct PipelineParams {
   /// 4 drones; 0.0007 reaches 90.4 %, and the bundled city 94.2 % for 39 % more flight).
   bool gap_views = true;
   double gap_view_min_gain = 0.0007;
+  /// Shadows (analysis::AnalysisParams::shadow_depth_m, set to R): the boundary of the unknown
+  /// air under a surface the recon saw is a target however far it lies from that surface.
+  bool shadow_undersides = false;
   /// Candidate single views (gap views, "cover" and the nbv baseline) sit along their target
   /// group's normal; where none of the stand-offs is admissible there (a low wall: the camera
   /// would fly below the lowest height the views keep), the direction is raised in steps of
