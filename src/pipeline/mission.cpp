@@ -145,13 +145,10 @@ std::vector<sweep::CandidateView> view_candidates(const PipelineParams& p, const
                                                   std::span<const std::uint8_t> eligible,
                                                   double clearance) {
   if (m.groups.empty()) return {};
-  std::vector<sweep::CandidateView> views =
-      sweep::candidate_views(sweep::regroup(m.groups, std::max(2.0, 5.0 * p.voxel_m), eligible),
-                             m.vp, [&](const Vec3d& c) {
-                               // Free for the whole short pass, whichever way it runs.
-                               const auto q = field.query(c);
-                               return q && q->distance_m >= clearance + kGapPassHalf_m;
-                             });
+  // Free for the whole short pass, whichever way it runs (it is level: gap_pass).
+  std::vector<sweep::CandidateView> views = sweep::candidate_views(
+      sweep::regroup(m.groups, std::max(2.0, 5.0 * p.voxel_m), eligible), m.vp,
+      [&](const Vec3d& c) { return sweep::level_pass_clear(field, c, kGapPassHalf_m, clearance); });
   sweep::compute_visibility(views, m.groups, m.vp, m.sight, eligible);
   return views;
 }

@@ -11,6 +11,7 @@
 #include <array>
 #include <cmath>
 #include <map>
+#include <numbers>
 #include <optional>
 #include <queue>
 #include <unordered_map>
@@ -150,6 +151,23 @@ std::vector<TargetGroup> regroup(std::span<const TargetGroup> groups, double cel
     w.push_back(groups[i].weight);
   }
   return group_targets(p, n, w, cell_m);
+}
+
+bool level_pass_clear(const map::DistanceField& field, const Vec3d& centre, double half_length_m,
+                      double clearance_m) {
+  const double need = clearance_m + 0.25 * half_length_m;
+  const auto clear = [&](const Vec3d& q) {
+    const auto d = field.query(q);
+    return d && d->distance_m >= need;
+  };
+  if (!clear(centre)) return false;
+  for (int k = 0; k < 16; ++k) {
+    const double a = k * std::numbers::pi / 8.0;
+    const Vec3d u(std::cos(a), std::sin(a), 0.0);
+    for (int i = 1; i <= 4; ++i)
+      if (!clear(centre + u * (0.25 * i * half_length_m))) return false;
+  }
+  return true;
 }
 
 std::vector<CandidateView> candidate_views(std::span<const TargetGroup> seeds,

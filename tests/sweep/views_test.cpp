@@ -4,6 +4,7 @@
 
 #include <sweepmap/map/esdf.hpp>
 #include <sweepmap/sweep/views.hpp>
+#include <sweepmap/traj/analytic_field.hpp>
 
 #include <gtest/gtest.h>
 
@@ -119,6 +120,34 @@ TEST(Views, ALowWallsViewIsRaisedUntilItKeepsTheLowestHeight) {
   const auto up = candidate_views(std::vector<TargetGroup>{roof}, vp, anywhere);
   ASSERT_EQ(up.size(), 1u);
   EXPECT_TRUE(up[0].pose.position_m.isApprox(Vec3d(0, 0, 11)));
+}
+
+TEST(Views, ALevelPassNeedsRoomAlongItsWayNotAboveAndBelow) {
+  // A slab from z = 5 to 6 over the ground (z = 0): 5 m of room under it. A pass 1 m each way
+  // keeping 2 m fits at mid-height, where a ball of 2 + 1 m around its centre does not.
+  traj::BoxField f;
+  f.ground_z_m = 0.0;
+  f.boxes.push_back(Aabb{Vec3d(-20, -20, 5), Vec3d(20, 20, 6)});
+  const Vec3d mid(0, 0, 2.5);
+  EXPECT_LT(f.query(mid)->distance_m, 2.0 + 1.0);
+  EXPECT_TRUE(level_pass_clear(f, mid, 1.0, 2.0));
+  EXPECT_FALSE(level_pass_clear(f, mid, 1.0, 2.3));                     // 2.5 m is not 2.3 + 0.25
+  EXPECT_FALSE(level_pass_clear(f, mid + Vec3d(0, 0, 0.5), 1.0, 2.0));  // 2.0 m from the slab
+  // A pillar whose face is 2.8 m from the centre: free at the centre by 2.8, but a pass towards
+  // it ends 1.8 m away, and the passes run every way.
+  f.boxes.push_back(Aabb{Vec3d(2.8, -0.5, 0), Vec3d(3.8, 0.5, 5)});
+  EXPECT_GE(f.query(mid)->distance_m, 2.5);
+  EXPECT_FALSE(level_pass_clear(f, mid, 1.0, 2.0));
+  // ... and one off the diagonal, its corner 1.9 m along x and y (2.69 m away): a pass at 45°
+  // comes within 1.69 m, one along x or y keeps 2.10 m, so only a test of every way sees it.
+  f.boxes.back() = Aabb{Vec3d(1.9, 1.9, 0), Vec3d(2.9, 2.9, 5)};
+  EXPECT_FALSE(level_pass_clear(f, mid, 1.0, 1.8));
+  // Unknown space anywhere along the way fails it too.
+  f.boxes.pop_back();
+  f.known = Aabb{Vec3d(-0.5, -20, -1), Vec3d(20, 20, 10)};
+  EXPECT_FALSE(level_pass_clear(f, mid, 1.0, 2.0));
+  f.known = Aabb{Vec3d(-20, -20, -1), Vec3d(20, 20, 10)};
+  EXPECT_TRUE(level_pass_clear(f, mid, 1.0, 2.0));
 }
 
 TEST(Views, GreedyCoverPicksTheLargestGainFirstAndHonoursWhatIsCovered) {

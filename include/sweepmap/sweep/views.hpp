@@ -69,6 +69,16 @@ class PriorOccluder {
 /// the walls a nadir recon sees badly are often not closed in it.
 SightTest field_sight(const map::DistanceField& field, double min_distance_m, double end_gap_m);
 
+/// Is a level pass through `centre`, `half_length_m` each way in whichever horizontal direction
+/// it runs, at least `clearance_m` from the field's surfaces (and in known space all along)? The
+/// distance field changes by at most the distance moved, so samples on 16 level rays at quarter
+/// steps, each clear by a quarter of the half length beyond `clearance_m`, cover every point of
+/// every such pass (none lies farther than 0.232 half lengths from a sample). Unlike a ball of
+/// clearance + half length around the centre, this asks no extra room above and below, where the
+/// pass does not go: under a pipe or a canopy that is the room a view has.
+bool level_pass_clear(const map::DistanceField& field, const Vec3d& centre, double half_length_m,
+                      double clearance_m);
+
 struct ViewParams {
   sim::CameraIntrinsics camera;
   double range_m = 22.4;      ///< resolution range R
