@@ -228,8 +228,12 @@ TEST(Mission, CoverChoosesFewerTasksAndStaysSafe) {
   EXPECT_LT(b.sweeps.sweeps.size(), a.sweeps.sweeps.size());
   int views = 0, swept = 0, left_out = 0;
   for (const auto& s : b.sweeps.sweeps) (s.gap_view() ? views : swept) += 1;
+  // Left out by the choice itself or, after it, as redundant (since gap views need only the
+  // room of their level pass, the bunker's choice keeps every sweep and the pruning drops some).
   for (const auto& u : b.sweeps.unplaced)
-    left_out += u.reason.rfind("views or other sweeps", 0) == 0 ? 1 : 0;
+    left_out +=
+        u.reason.rfind("views or other sweeps", 0) == 0 || u.reason.rfind("redundant", 0) == 0 ? 1
+                                                                                               : 0;
   EXPECT_GT(views, 0);
   EXPECT_GT(swept, 0);
   EXPECT_GT(left_out, 0) << "the choice leaves some sweep out on the bunker";
@@ -246,7 +250,8 @@ TEST(Mission, CoverChoosesFewerTasksAndStaysSafe) {
 // surface the map held (at a sweep's close range the photos' completed depth carves most of them
 // to free): without that, round 2 on the bunker flew 64 samples inside the safety radius. On
 // gas_station it also looks under the canopy and beside the pumps, which the recon could not
-// (79.1 → 81.6 %; 5 points and more before round 1 viewed the outer walls from the survey margin).
+// (79.4 → 81.2 %; 79.1 → 81.6 % before gap views got the room of their level pass, and 5 points
+// and more before round 1 viewed the outer walls from the survey margin).
 TEST(Mission, SecondRoundIsSafeAndSeesWhatTheReconMissed) {
   struct Case {
     std::filesystem::path scene;
@@ -254,7 +259,7 @@ TEST(Mission, SecondRoundIsSafeAndSeesWhatTheReconMissed) {
   };
   for (const Case& c :
        {Case{test::data_dir() / "scenes" / "bunker.obj", 0.0},
-        Case{test::shared_dir() / "data" / "meshes" / "gas_station" / "gas_station.dae", 0.02}}) {
+        Case{test::shared_dir() / "data" / "meshes" / "gas_station" / "gas_station.dae", 0.015}}) {
     SCOPED_TRACE(c.scene.string());
     const auto scene = scene::load_scene(c.scene);
     PipelineParams p = four_drones();
