@@ -617,8 +617,7 @@ void add_orphans(const Context& c, std::vector<Vec3i>& orphans, std::vector<Entr
                             for (int dx = -1; dx <= 1; ++dx) {
                               if (!dx && !dy && !dz) continue;
                               const Vec3i q = g + Vec3i(dx, dy, dz);
-                              const std::int32_t k = table.find(map::block_of_voxel(q));
-                              if (k >= 0 && table.states[k][map::local_linear(q)] == kFree)
+                              if (state_at(table, q) == kFree)
                                 dir += Vec3f(dx, dy, dz).normalized();
                             }
                         if (dir.squaredNorm() > 1e-12f) {
