@@ -61,7 +61,16 @@ void execute(DronePlan& dp, const sim::RayCaster& world, const PipelineParams& p
   dp.captures.clear();
   dp.audit = {};
   dp.collisions = 0;
+  dp.nav = {};
   if (dp.trajectory.samples.empty()) return;
+  if (p.nav_guard) {
+    sim::NavGuardParams gp;
+    gp.safety_radius_m = p.safety_radius_m;
+    gp.margin_m = p.nav_margin_m;
+    gp.range_m = p.nav_range_m;
+    gp.a_max_mps2 = p.a_max_mps2;
+    dp.nav = sim::guard_trajectory(dp.trajectory, world, gp);
+  }
   sim::Flight reference;
   for (const auto& s : dp.trajectory.samples) {
     sim::FlightSample f;

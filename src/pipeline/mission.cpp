@@ -788,13 +788,14 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
   // (sparse + completed: what a real drone's camera gives) and integrated into the map, which
   // then shows what is still poorly observed and the free space the drones saw (under
   // overhangs, between buildings); the next round plans for that, after every drone is back.
-  if (p.sweep_rounds > 1) {
+  if (p.sweep_rounds > 1 && !p.nav_guard) {
     // Measured in session 12, 4 drones, 2 rounds: on cpr at seed 2 a plateau's top lies 1.1 m
     // lower in the prior than in truth (the completion flattens a bump small against the
     // recon's range). Round 1's flights did not come near it; round 2's transit, when its route
     // went there, passed it at 1.43–1.45 m (radius 1.5 m).
     const std::string w =
-        "plan.sweep_rounds > 1 is not safe on every scene yet: later rounds fly where round 1 did "
+        "plan.sweep_rounds > 1 without sim.nav_guard is not safe on every scene: later rounds "
+        "fly where round 1 did "
         "not and can pass closer than the safety radius where the prior is off by more than the "
         "planning margin (cpr_inspection_world, seed 2: a plateau 1.1 m lower in the prior, "
         "passed at 1.43 m of 1.5 m); check collisions and safety_violations before flying such a "
@@ -912,6 +913,14 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
       r.warnings.push_back("drone " + std::to_string(d) + ": " + w);
     }
     execute(dp, world, p);
+    if (dp.nav.unresolved > 0) {
+      const std::string w = "drone " + std::to_string(d) + ": the navigation reflex left " +
+                            std::to_string(dp.nav.unresolved) +
+                            " look-aheads closer than the safety radius + sim.nav_margin_m to "
+                            "what its scans saw; check collisions and safety_violations";
+      r.warnings.push_back(w);
+      std::fprintf(stderr, "warning: %s\n", w.c_str());
+    }
     r.longest_drone_s = std::max(r.longest_drone_s, dp.trajectory.duration_s);
     r.drones.push_back(std::move(dp));
   }

@@ -132,6 +132,9 @@ Json report_json(const MissionResult& r) {
                               {"photos", d.captures.size()},
                               {"min_clearance_m", d.audit.min_clearance_m},
                               {"efficiency", d.audit.efficiency},
+                              {"nav_pushes", d.nav.pushes},
+                              {"nav_max_shift_m", d.nav.max_shift_m},
+                              {"nav_unresolved_scans", d.nav.unresolved},
                               {"ok", d.trajectory.ok}});
   }
   j["recon_per_drone"] = detail::recon_audit_json(r.recon_audit);

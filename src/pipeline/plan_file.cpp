@@ -223,6 +223,9 @@ std::string evaluation_json(const Evaluation& ev, const std::string& scene,
                               {"time_s", d.trajectory.duration_s},
                               {"photos", d.captures.size()},
                               {"min_clearance_m", d.audit.min_clearance_m},
+                              {"nav_pushes", d.nav.pushes},
+                              {"nav_max_shift_m", d.nav.max_shift_m},
+                              {"nav_unresolved_scans", d.nav.unresolved},
                               {"collisions", d.collisions}});
   }
   j["recon_per_drone"] = detail::recon_audit_json(ev.recon);

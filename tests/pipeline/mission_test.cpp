@@ -273,14 +273,20 @@ TEST(Mission, SecondRoundIsSafeAndSeesWhatTheReconMissed) {
     EXPECT_NEAR(two.rounds[1].start_s, two.rounds[0].longest_s, 1e-6);
     EXPECT_GT(two.mission_time_s, one.mission_time_s);
     expect_safe(two);
-    // Safe here, not on every scene (cpr at seed 2): the plan says so.
+    // Without the navigation reflex later rounds are not safe on every scene (cpr at seed 2,
+    // session 12): such a plan says so. With it (the default) they need not.
     const auto warns = [](const MissionResult& r) {
       return std::any_of(r.warnings.begin(), r.warnings.end(), [](const std::string& w) {
-        return w.find("not safe on every scene yet") != std::string::npos;
+        return w.find("without sim.nav_guard is not safe on every scene") != std::string::npos;
       });
     };
-    EXPECT_TRUE(warns(two));
+    EXPECT_FALSE(warns(two));
     EXPECT_FALSE(warns(one));
+    if (c.min_gain == 0.0) {
+      PipelineParams blind = p;
+      blind.nav_guard = false;
+      EXPECT_TRUE(warns(Mission(blind, true).run(scene.mesh)));
+    }
     EXPECT_GT(two.scores.coverage, one.scores.coverage + c.min_gain)
         << two.scores.coverage << " vs " << one.scores.coverage;
   }

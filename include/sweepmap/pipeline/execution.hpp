@@ -17,6 +17,7 @@
 #include <sweepmap/scene/mesh.hpp>
 #include <sweepmap/sim/camera_model.hpp>
 #include <sweepmap/sim/flight.hpp>
+#include <sweepmap/sim/nav_guard.hpp>
 #include <sweepmap/sim/raycaster.hpp>
 #include <sweepmap/traj/types.hpp>
 
@@ -33,7 +34,8 @@ struct DronePlan {
   sim::Flight flight;                  ///< as flown by the follower
   std::vector<sim::Capture> captures;  ///< photos at the trigger rate
   eval::Validation audit;              ///< clearance and limits against the ground truth
-  int collisions = 0;                  ///< steps through the mesh, or samples within 5 cm of it
+  sim::NavGuardReport nav;  ///< what the navigation reflex did (PipelineParams::nav_guard)
+  int collisions = 0;       ///< steps through the mesh, or samples within 5 cm of it
 };
 
 /// The scores of DESIGN §4.
@@ -62,7 +64,9 @@ sim::CameraIntrinsics camera_of(const PipelineParams& params);
 /// understand: every sample a transit sample (sweep −1) unless `sweep_of` says otherwise.
 traj::DroneTrajectory trajectory_of(const sim::Flight& flight);
 
-/// Flies `plan.trajectory` in the simulator: the follower (params.follower_lag_s) tracks it, the
+/// Flies `plan.trajectory` in the simulator: with params.nav_guard, the navigation sensor's reflex
+/// first changes the trajectory where what the sensor sees comes too close (plan.nav says how;
+/// plan.trajectory is then the path as flown); the follower (params.follower_lag_s) tracks it, the
 /// camera shoots at params.trigger_hz the whole flight, and the flight is audited against the
 /// ground truth (clearance, limits, collisions). Fills flight, captures, audit and collisions.
 void execute(DronePlan& plan, const sim::RayCaster& world, const PipelineParams& params);

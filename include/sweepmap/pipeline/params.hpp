@@ -64,7 +64,13 @@ struct PipelineParams {
   /// max(5 m, the planning radius + 1 m).
   double recon_descent_clearance_m = 0.0;
   // Simulation and scoring
-  double follower_lag_s = 0.0;         ///< first-order lag of the position controller
+  double follower_lag_s = 0.0;  ///< first-order lag of the position controller
+  /// The drones' navigation sensor and reflex (sim/nav_guard.hpp): during execution each drone
+  /// scans its surroundings every 0.5 s and pushes the part of its path it has not flown yet
+  /// away from what it saw, to keep the safety radius + nav_margin_m.
+  bool nav_guard = true;
+  double nav_margin_m = 0.3;           ///< beyond the safety radius, m
+  double nav_range_m = 12.0;           ///< the sensor's reach, m
   double sample_density_per_m2 = 0.0;  ///< scoring samples; 0: one per (voxel / 2)²
   double fine_voxel_m = 0.1;           ///< fine TSDF of the captured views (thesis Table III)
   bool fine_tsdf = true;               ///< build the fine reconstruction and score it
@@ -85,7 +91,8 @@ struct PipelineParams {
   /// had seen into and the update carved free (4 collisions; since then such space is made unknown
   /// again, map::unobserve_floorless_free). Later rounds fly where round 1 did not, and the prior
   /// can be off there by more than the planning margin (cpr seed 2: a plateau 1.1 m lower in the
-  /// prior, passed at 1.43 m, radius 1.5 m): plans with more than one round carry a warning.
+  /// prior, passed at 1.43 m, radius 1.5 m): with nav_guard off, plans with more than one round
+  /// carry a warning; the navigation reflex is what keeps such a pass clear at flight time.
   int sweep_rounds = 1;
   /// Rounds 2 on: while the map is updated with a round's photos, every this many frames the
   /// surfaces the map holds (the earlier frames' too) are put back, as recon.hold_every_frames
