@@ -795,11 +795,10 @@ MissionResult Mission::run(const scene::TriangleMesh& world_mesh) const {
     // went there, passed it at 1.43–1.45 m (radius 1.5 m).
     const std::string w =
         "plan.sweep_rounds > 1 without sim.nav_guard is not safe on every scene: later rounds "
-        "fly where round 1 did "
-        "not and can pass closer than the safety radius where the prior is off by more than the "
-        "planning margin (cpr_inspection_world, seed 2: a plateau 1.1 m lower in the prior, "
-        "passed at 1.43 m of 1.5 m); check collisions and safety_violations before flying such a "
-        "plan";
+        "fly where round 1 did not and can pass closer than the safety radius where the prior is "
+        "off by more than the planning margin (cpr_inspection_world, seed 2: a plateau 1.1 m "
+        "lower in the prior, passed at 1.43 m of 1.5 m); check collisions and safety_violations "
+        "before flying such a plan";
     r.warnings.push_back(w);
     std::fprintf(stderr, "warning: %s\n", w.c_str());
   }
