@@ -22,10 +22,12 @@ if(TARGET cluster_pcl_bench)
   target_link_libraries(cluster_pcl_bench PRIVATE ${PCL_LIBRARIES} TBB::tbb)
 endif()
 
-# eval_coverable_bench runs its own TBB loop.
-if(TARGET eval_coverable_bench)
-  target_link_libraries(eval_coverable_bench PRIVATE TBB::tbb)
-endif()
+# eval_coverable_bench and eval_misses_bench run their own TBB loops.
+foreach(name eval_coverable_bench eval_misses_bench)
+  if(TARGET ${name})
+    target_link_libraries(${name} PRIVATE TBB::tbb)
+  endif()
+endforeach()
 
 # map_open3d_bench compares the TSDF integration with Open3D's ScalableTSDFVolume. Open3D
 # (Debian libopen3d-dev) is optional and used by this benchmark only: without it the program is
