@@ -6,7 +6,8 @@
 //
 // The mission is Mission::run with the CLI's defaults (--no-fine; the config file as
 // `sweepmap plan --config` reads it). Every S-th uncovered sample (default 1) is sorted by round
-// 1's analysis of the prior, in this order:
+// 1's analysis of the prior, in this order (with `plan.sweep_rounds` > 1 in the config: round 1's
+// analysis, every round's photos and the last round's planning field):
 // - "prior: well observed": the nearest analysis voxel within 1.5 voxels is a surface the recon saw
 //   well on the prior, so nothing was planned for it.
 // - "target seen on the prior": the nearest such voxel is a target (poorly observed or accessible
