@@ -39,7 +39,6 @@
 #include <tbb/parallel_for.h>
 
 #include <array>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -223,8 +222,8 @@ int main(int argc, char** argv) {
         }
         // The photos that see the target on the prior: which of the scorer's tests fail?
         int best_fails = 99, best = kSeenSeveral;
+        const sweep::TargetGroup& g = groups[static_cast<std::size_t>(t)];
         for (const sim::CameraPose& pose : poses) {
-          const sweep::TargetGroup& g = groups[static_cast<std::size_t>(t)];
           if ((pose.position_m - g.position_m).squaredNorm() > range * range) continue;
           if (!sweep::sees_well(pose, g, vp, sight)) continue;
           const Vec3d d = x - pose.position_m;
