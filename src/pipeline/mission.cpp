@@ -88,6 +88,8 @@ struct TaskCoverage {
   std::vector<sweep::TargetGroup> groups;
   sweep::ViewParams vp;
   sweep::SightTest sight;
+  /// The candidate single views' lines of sight (PipelineParams::gap_view_unknown_sight_m).
+  sweep::SightTest view_sight;
   double trigger_hz = 1.0;
 
   /// The camera poses of a sweep: one every photo period (at `speed_mps`), both ends included.
@@ -114,8 +116,9 @@ struct TaskCoverage {
 };
 
 TaskCoverage task_coverage(const PipelineParams& p, const recon::ReconRun& recon,
-                           const map::DistanceField& field, const recon::Area& area,
-                           const analysis::Targets& targets, double clearance) {
+                           const map::DistanceField& field, const map::DistanceField& surfaces,
+                           const recon::Area& area, const analysis::Targets& targets,
+                           double clearance) {
   TaskCoverage m;
   const sim::CameraIntrinsics camera = camera_of(p);
   const double range = p.gsd_m * camera.fx();
@@ -133,6 +136,8 @@ TaskCoverage task_coverage(const PipelineParams& p, const recon::ReconRun& recon
   m.vp.min_z_m = area.ground_z_m + clearance + 0.5;
   m.vp.max_z_m = recon.plan.altitude_m;
   m.sight = sweep::field_sight(field, 0.5 * p.voxel_m, m.vp.near_m);
+  m.view_sight = sweep::field_sight_near_unknown(field, surfaces, 0.5 * p.voxel_m, m.vp.near_m,
+                                                 p.gap_view_unknown_sight_m);
   m.trigger_hz = p.trigger_hz;
   return m;
 }
@@ -149,7 +154,7 @@ std::vector<sweep::CandidateView> view_candidates(const PipelineParams& p, const
   std::vector<sweep::CandidateView> views = sweep::candidate_views(
       sweep::regroup(m.groups, std::max(2.0, 5.0 * p.voxel_m), eligible), m.vp,
       [&](const Vec3d& c) { return sweep::level_pass_clear(field, c, kGapPassHalf_m, clearance); });
-  sweep::compute_visibility(views, m.groups, m.vp, m.sight, eligible);
+  sweep::compute_visibility(views, m.groups, m.vp, m.view_sight, eligible);
   return views;
 }
 
@@ -442,7 +447,7 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   std::vector<std::vector<std::uint32_t>> sees;
   const bool cover = p.task_selection == "cover";
   if (cover || p.gap_views || p.prune_unique_fraction > 0.0)
-    model = task_coverage(p, recon, field, area, r.targets, sp.safety_radius_m);
+    model = task_coverage(p, recon, field, esdf, area, r.targets, sp.safety_radius_m);
   const double task_overhead_s = p.vrp_dynamics ? 2.0 * p.v_max_mps / p.a_max_mps2 : 0.0;
   if (cover) {
     // One choice over the sweeps and single views facing every target group (cover_tasks).

@@ -73,6 +73,7 @@ const std::vector<Field>& fields() {
       {"plan.gap_views", &P::gap_views},
       {"plan.shadow_undersides", &P::shadow_undersides},
       {"plan.gap_view_min_gain", &P::gap_view_min_gain, 0, 1},
+      {"plan.gap_view_unknown_sight_m", &P::gap_view_unknown_sight_m, 0, 50},
       {"plan.view_lift_step_deg", &P::view_lift_step_deg, 0, 30},
       {"plan.prune_unique_fraction", &P::prune_unique_fraction, 0, 1},
       {"plan.task_selection", &P::task_selection, 0, 0, {"prune_then_gaps", "cover"}},

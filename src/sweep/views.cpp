@@ -109,6 +109,28 @@ SightTest field_sight(const map::DistanceField& field, double min_distance_m, do
   };
 }
 
+SightTest field_sight_near_unknown(const map::DistanceField& planning,
+                                   const map::DistanceField& surfaces, double min_distance_m,
+                                   double end_gap_m, double unknown_m) {
+  if (unknown_m <= end_gap_m) return field_sight(planning, min_distance_m, end_gap_m);
+  SightTest far = field_sight(planning, min_distance_m, unknown_m);
+  return [far = std::move(far), &surfaces, min_distance_m, end_gap_m, unknown_m](const Vec3d& from,
+                                                                                 const Vec3d& to) {
+    if (!far(from, to)) return false;
+    const Vec3d d = to - from;
+    const double dist = d.norm();
+    if (dist <= end_gap_m) return true;
+    const Vec3d dir = d / dist;
+    // Steps of half the blocking distance: a surface the prior saw cannot fall between two.
+    const double step = 0.5 * min_distance_m;
+    for (double t = std::max(0.0, dist - unknown_m); t < dist - end_gap_m; t += step) {
+      const auto q = surfaces.query(from + dir * t);
+      if (q && q->distance_m < min_distance_m) return false;
+    }
+    return true;
+  };
+}
+
 std::vector<TargetGroup> group_targets(std::span<const Vec3d> positions,
                                        std::span<const Vec3d> normals,
                                        std::span<const double> weights, double cell_m) {

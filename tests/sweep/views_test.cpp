@@ -209,5 +209,38 @@ TEST(Views, LinesOfSightOnARecon) {
   EXPECT_TRUE(sight(Vec3d(20, 0, 12), Vec3d(10, 0, 8)));
 }
 
+TEST(Views, TheLastMetresOfASightMayCrossUnseenSpaceButNotASeenSurface) {
+  // Known space ends at x = `edge`: beyond it the planning field has a surface (unknown counts
+  // as one there) and the surfaces' field has nothing to say.
+  const Vec3d camera(-10, 0, 0), target(0, 0, 0);
+  auto fields = [](double edge, bool plate) {
+    std::pair<traj::BoxField, traj::BoxField> f;  // planning, surfaces
+    for (traj::BoxField* b : {&f.first, &f.second}) {
+      b->known.min = Vec3d(-30, -10, -10);
+      b->known.max = Vec3d(edge, 10, 10);
+      b->horizon_m = 5.0;
+      if (plate) b->boxes.push_back({Vec3d(-0.7, -5, -5), Vec3d(-0.5, 5, 5)});
+    }
+    f.first.boxes.push_back({Vec3d(edge, -10, -10), Vec3d(30, 10, 10)});
+    return f;
+  };
+  {  // The last metre before the target is unseen.
+    const auto [plan, surf] = fields(-1.0, false);
+    EXPECT_FALSE(field_sight(plan, 0.1, 0.3)(camera, target));
+    EXPECT_FALSE(field_sight_near_unknown(plan, surf, 0.1, 0.3, 0.3)(camera, target));
+    EXPECT_TRUE(field_sight_near_unknown(plan, surf, 0.1, 0.3, 2.0)(camera, target));
+  }
+  {  // Unseen space farther out than that still blocks.
+    const auto [plan, surf] = fields(-3.0, false);
+    EXPECT_FALSE(field_sight_near_unknown(plan, surf, 0.1, 0.3, 2.0)(camera, target));
+  }
+  {  // A plate the prior saw, 0.5 m before the target, blocks however long the unseen stretch.
+    const auto [plan, surf] = fields(-0.45, true);
+    EXPECT_FALSE(field_sight_near_unknown(plan, surf, 0.1, 0.3, 2.0)(camera, target));
+    // An end gap past it leaves it out, as the target's own surface.
+    EXPECT_TRUE(field_sight_near_unknown(plan, surf, 0.1, 0.8, 2.0)(camera, target));
+  }
+}
+
 }  // namespace
 }  // namespace sweepmap::sweep

@@ -118,6 +118,14 @@ struct PipelineParams {
   /// 4 drones; 0.0007 reaches 90.4 %, and the bundled city 94.2 % for 39 % more flight).
   bool gap_views = true;
   double gap_view_min_gain = 0.0007;
+  /// The last this many metres of a candidate single view's line of sight (gap views, "cover")
+  /// may cross space the prior never saw, though not a surface it saw
+  /// (sweep::field_sight_near_unknown); 0: the sweeps' test (1.5 voxels). Unseen air beside a
+  /// target is what makes it one. 2 m, 4 drones, seed 1: gas_station 78.9 → 80.5 %, Delft
+  /// 90.7 → 91.3 %, the bundled city 97.5 → 98.0 % (15 % more flight), the castle 82.4 → 82.7 %,
+  /// bunker 94.8 → 94.9 % (14 % more), but cpr 88.8 → 88.0 % (seeds 1–3 all lose): fewer views
+  /// are chosen and fewer see its pipe undersides by chance. Off by default.
+  double gap_view_unknown_sight_m = 0.0;
   /// Shadows (analysis::AnalysisParams::shadow_depth_m, set to R): the boundary of the unknown
   /// air under a surface the recon saw is a target however far it lies from that surface.
   bool shadow_undersides = false;

@@ -69,6 +69,15 @@ class PriorOccluder {
 /// the walls a nadir recon sees badly are often not closed in it.
 SightTest field_sight(const map::DistanceField& field, double min_distance_m, double end_gap_m);
 
+/// field_sight on `planning` (unknown space a surface) up to `unknown_m` before the target, and
+/// from there up to `end_gap_m` before it only a surface `surfaces` knows (unknown space not a
+/// surface) blocks: the last metres may cross space the prior never saw, such as the unseen air
+/// beside the target that makes it a target, but not a surface the prior saw. Both fields are
+/// borrowed. `unknown_m` ≤ `end_gap_m`: field_sight itself.
+SightTest field_sight_near_unknown(const map::DistanceField& planning,
+                                   const map::DistanceField& surfaces, double min_distance_m,
+                                   double end_gap_m, double unknown_m);
+
 /// Is a level pass through `centre`, `half_length_m` each way in whichever horizontal direction
 /// it runs, at least `clearance_m` from the field's surfaces (and in known space all along)? The
 /// distance field changes by at most the distance moved, so samples on 16 level rays at quarter
