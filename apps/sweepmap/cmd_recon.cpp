@@ -8,6 +8,7 @@
 #include <sweepmap/io/atomic_file.hpp>
 #include <sweepmap/map/map_file.hpp>
 #include <sweepmap/pipeline/mission.hpp>
+#include <sweepmap/pipeline/params.hpp>
 #include <sweepmap/recon/run.hpp>
 #include <sweepmap/scene/stats.hpp>
 #include <sweepmap/version.hpp>
@@ -41,15 +42,12 @@ nlohmann::json vec(const Vec3d& v) {
 
 int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
   const auto t_start = std::chrono::steady_clock::now();
-  if (args.voxel < 0.0 || args.voxel > 5.0) {
-    throw InputError("--voxel " + std::to_string(args.voxel) + ": must be in (0, 5] m");
-  }
+  // The same ranges as `sweepmap plan` and the config file (0: the voxel from the scene size).
+  check_flag_range("--voxel", "voxel_m", args.voxel);
+  check_flag_range("--gsd", "gsd_m", args.gsd);
+  check_flag_range("--survey-margin", "recon.survey_margin_m", args.survey_margin);
   const recon::PriorDepth mode = recon::parse_prior_depth(args.prior_depth);
   const recon::EdgeFill edge_fill = recon::parse_edge_fill(args.edge_fill);
-  if (!(args.survey_margin >= 0.0 && args.survey_margin <= 100.0)) {
-    throw InputError("--survey-margin " + std::to_string(args.survey_margin) +
-                     ": must be in [0, 100] m");
-  }
   const auto loaded = scene::load_scene(args.scene.path, args.scene.options());
   io::ensure_output_dir(args.out);
   const auto& mesh = loaded.mesh;

@@ -7,6 +7,7 @@
 #include <functional>
 #include <limits>
 #include <sstream>
+#include <stdexcept>
 #include <variant>
 #include <vector>
 
@@ -147,6 +148,25 @@ void validate_params(const PipelineParams& p) {
         },
         f.member);
   }
+}
+
+void check_flag_range(std::string_view flag, std::string_view key, double value) {
+  for (const Field& f : fields()) {
+    if (key != f.key) continue;
+    if (std::holds_alternative<bool PipelineParams::*>(f.member) ||
+        std::holds_alternative<std::string PipelineParams::*>(f.member)) {
+      break;
+    }
+    if (!(value >= f.min && value <= f.max)) {
+      std::ostringstream msg;
+      msg << flag << " " << value << ": must be in [" << f.min << ", " << f.max
+          << "] (the config key '" << f.key << "')";
+      throw InputError(msg.str());
+    }
+    return;
+  }
+  throw std::invalid_argument("check_flag_range: '" + std::string(key) +
+                              "' is not a numeric parameter");
 }
 
 std::string dump_params_json(const PipelineParams& p) {

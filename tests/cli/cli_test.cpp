@@ -55,6 +55,10 @@ TEST(Cli, BadInputExitsTwoWithOneLine) {
       run_cli("recon " + bunker() + " --survey-margin -3 --out " + (dir / "recon").string());
   EXPECT_EQ(margin.exit_code, 2);
   EXPECT_NE(margin.output.find("--survey-margin"), std::string::npos) << margin.output;
+  EXPECT_NE(margin.output.find("[0, 100]"), std::string::npos) << margin.output;
+  const auto gsd = run_cli("recon " + bunker() + " --gsd 0 --out " + (dir / "recon").string());
+  EXPECT_EQ(gsd.exit_code, 2);
+  EXPECT_NE(gsd.output.find("--gsd"), std::string::npos) << gsd.output;
   const auto fill =
       run_cli("recon " + bunker() + " --edge-fill back --out " + (dir / "recon").string());
   EXPECT_EQ(fill.exit_code, 2);

@@ -367,6 +367,25 @@ TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
   expect_error("{not json", "JSON");
 }
 
+// A command-line flag is checked against the same table as the config key it sets.
+TEST(Params, FlagsAreCheckedAgainstTheConfigKeysRange) {
+  EXPECT_NO_THROW(check_flag_range("--survey-margin", "recon.survey_margin_m", 0.0));
+  EXPECT_NO_THROW(check_flag_range("--survey-margin", "recon.survey_margin_m", 100.0));
+  try {
+    check_flag_range("--survey-margin", "recon.survey_margin_m", -3.0);
+    ADD_FAILURE() << "accepted -3";
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("--survey-margin -3"), std::string::npos) << what;
+    EXPECT_NE(what.find("[0, 100]"), std::string::npos) << what;
+    EXPECT_NE(what.find("recon.survey_margin_m"), std::string::npos) << what;
+  }
+  EXPECT_THROW(check_flag_range("--gsd", "gsd_m", 0.0), InputError);
+  EXPECT_THROW(check_flag_range("--voxel", "voxel_m", 5.5), InputError);
+  EXPECT_THROW(check_flag_range("--x", "no.such_key", 1.0), std::invalid_argument);
+  EXPECT_THROW(check_flag_range("--x", "plan.gap_views", 1.0), std::invalid_argument);
+}
+
 TEST(Cli, PlanRejectsBadInput) {
   ScratchDir dir;
   test::write_file(dir / "bad.json", R"({"drones": -2})");

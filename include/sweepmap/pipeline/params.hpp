@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace sweepmap {
@@ -196,5 +197,9 @@ PipelineParams parse_params_json(const std::string& text, const std::string& sou
                                  PipelineParams base = {});
 /// Checks ranges (also for values set from the command line); throws InputError naming the key.
 void validate_params(const PipelineParams& params);
+/// Checks one value given by a command-line flag against the range of the config key it sets
+/// (the same table `validate_params` reads); throws InputError naming the flag, the range and the
+/// key. Throws std::invalid_argument if `key` is not a numeric parameter.
+void check_flag_range(std::string_view flag, std::string_view key, double value);
 
 }  // namespace sweepmap
