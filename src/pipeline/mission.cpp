@@ -700,7 +700,7 @@ analysis::AnalysisParams analysis_params_for(const PipelineParams& p, const reco
   // The recon's rays that hit nothing carve down to the area's ground height.
   ap.open_floor_z_m = area.ground_z_m;
   ap.open_column_border_m = border;
-  if (p.shadow_undersides) ap.shadow_depth_m = ap.range_m;
+  if (p.shadow_undersides) ap.shadow_depth_m = p.shadow_depth_m;
   return ap;
 }
 

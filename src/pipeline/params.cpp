@@ -73,6 +73,7 @@ const std::vector<Field>& fields() {
       {"plan.sweep_inflation_voxels", &P::sweep_inflation_voxels, 0, 100},
       {"plan.gap_views", &P::gap_views},
       {"plan.shadow_undersides", &P::shadow_undersides},
+      {"plan.shadow_depth_m", &P::shadow_depth_m, 0, 50},
       {"plan.gap_view_min_gain", &P::gap_view_min_gain, 0, 1},
       {"plan.gap_view_unknown_sight_m", &P::gap_view_unknown_sight_m, 0, 50},
       {"plan.view_lift_step_deg", &P::view_lift_step_deg, 0, 30},

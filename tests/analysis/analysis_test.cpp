@@ -257,6 +257,29 @@ TEST(Analysis, AirInAShellsShadowIsATargetDownToItsFloor) {
     up += on.normals[i].z() > 0.3f;
   }
   EXPECT_LT(up, n / 20) << up << " of " << n;
+
+  // A shallower limit keeps the shadow's top only: a voxel counts when its column meets the slab
+  // within 3 m, so the faces from 9 m up stay targets and those lower down are left as without.
+  p.shadow_depth_m = 3.0;
+  const Analysis shallow = analyse(*prior.tsdf, *prior.esdf, p);
+  const auto bands = [](const Analysis& a) {
+    int low = 0, high = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      const Vec3d& q = a.positions[i];
+      if (a.kinds[i] != VoxelKind::Unobserved || std::abs(q.x()) > 9.0 || std::abs(q.y()) > 9.0)
+        continue;
+      low += q.z() > 1.5 && q.z() < 8.5;
+      high += q.z() > 9.2 && q.z() < 10.8;
+    }
+    return std::pair{low, high};
+  };
+  const auto [low_off, high_off] = bands(off);
+  const auto [low_shallow, high_shallow] = bands(shallow);
+  const auto [low_on, high_on] = bands(on);
+  EXPECT_EQ(low_shallow, low_off);
+  EXPECT_GT(low_on, low_off + 200);
+  EXPECT_GT(high_shallow, high_off + 50);
+  EXPECT_EQ(high_shallow, high_on);
 }
 
 TEST(Analysis, RejectsBadParameters) {

@@ -127,9 +127,17 @@ struct PipelineParams {
   /// bunker 94.8 → 94.9 % (14 % more), but cpr 88.8 → 88.0 % (seeds 1–3 all lose): fewer views
   /// are chosen and fewer see its pipe undersides by chance. Off by default.
   double gap_view_unknown_sight_m = 0.0;
-  /// Shadows (analysis::AnalysisParams::shadow_depth_m, set to R): the boundary of the unknown
-  /// air under a surface the recon saw is a target however far it lies from that surface.
-  bool shadow_undersides = false;
+  /// Shadows (analysis::AnalysisParams::shadow_depth_m): the boundary of the unknown air under a
+  /// surface the recon saw is a target however far it lies from that surface, when its column,
+  /// up through unknown voxels only, meets that surface within `shadow_depth_m`. A nadir recon
+  /// leaves such a shadow under every pipe, canopy and shelf; the thin ones are where a view from
+  /// below sees what no sweep along the prior's surfaces does.
+  bool shadow_undersides = true;
+  /// The deepest shadow that counts, m (above). 3 m, 4 drones, seed 1, against no shadows: cpr
+  /// 88.75 → 90.08 % (seeds 2, 3: 88.85 → 90.29, 88.72 → 89.78 %; 1 drone 88.42 → 90.11 %) at
+  /// the same mission time, the castle 82.43 → 83.11 %; elsewhere within half a point either way.
+  /// R (22.4 m) gave cpr the same but the others less, for 10–15 % more flight.
+  double shadow_depth_m = 3.0;
   /// Candidate single views (gap views, "cover" and the nbv baseline) sit along their target
   /// group's normal; where none of the stand-offs is admissible there (a low wall: the camera
   /// would fly below the lowest height the views keep), the direction is raised in steps of
