@@ -127,7 +127,9 @@ TaskCoverage task_coverage(const PipelineParams& p, const recon::ReconRun& recon
   m.groups = sweep::group_targets(targets.positions, normals, {}, std::max(1.0, 2.5 * p.voxel_m));
   m.vp.camera = camera;
   m.vp.range_m = range;
-  m.vp.theta_t_deg = p.theta_t_deg;
+  // The planner's own reckoning keeps a margin from the scoring's θ_t: the prior's normals are
+  // only estimates (PipelineParams::view_incidence_margin_deg).
+  m.vp.theta_t_deg = p.theta_t_deg - p.view_incidence_margin_deg;
   m.vp.lifts_deg = view_lifts_deg(p);
   m.vp.near_m = 1.5 * p.voxel_m;
   m.vp.standoffs_m.clear();

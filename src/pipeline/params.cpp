@@ -77,6 +77,7 @@ const std::vector<Field>& fields() {
       {"plan.gap_view_min_gain", &P::gap_view_min_gain, 0, 1},
       {"plan.gap_view_unknown_sight_m", &P::gap_view_unknown_sight_m, 0, 50},
       {"plan.view_lift_step_deg", &P::view_lift_step_deg, 0, 30},
+      {"plan.view_incidence_margin_deg", &P::view_incidence_margin_deg, 0, 30},
       {"plan.prune_unique_fraction", &P::prune_unique_fraction, 0, 1},
       {"plan.task_selection", &P::task_selection, 0, 0, {"prune_then_gaps", "cover"}},
       {"plan.task_transit_s", &P::task_transit_s, 0, 600},
@@ -148,6 +149,13 @@ void validate_params(const PipelineParams& p) {
           }
         },
         f.member);
+  }
+  if (!(p.theta_t_deg - p.view_incidence_margin_deg >= 1.0)) {
+    std::ostringstream msg;
+    msg << "parameter 'plan.view_incidence_margin_deg' = " << p.view_incidence_margin_deg
+        << " leaves no incidence to plan with: 'theta_t_deg' = " << p.theta_t_deg
+        << " must exceed it by at least 1 (lower the margin)";
+    throw InputError(msg.str());
   }
 }
 

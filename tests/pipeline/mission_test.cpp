@@ -185,6 +185,25 @@ TEST(Mission, GapViewsAddCoverageSafely) {
   EXPECT_GT(with.stage_seconds.at("gap_views"), 0.0);
 }
 
+// The planner's margin on incidence: judged within θ_t − 10° of the prior's normals, the sweeps'
+// photos see fewer targets, so more are left to the gap views, and more views are flown.
+TEST(Mission, AnIncidenceMarginLeavesMoreToTheGapViews) {
+  const auto scene = scene::load_scene(test::data_dir() / "scenes" / "bunker.obj");
+  PipelineParams margin = quick();
+  margin.view_incidence_margin_deg = 10.0;
+  const MissionResult without = Mission(quick(), true).run(scene.mesh);
+  const MissionResult with = Mission(margin, true).run(scene.mesh);
+  const auto views = [](const MissionResult& r) {
+    int n = 0;
+    for (const auto& s : r.sweeps.sweeps) n += s.gap_view() ? 1 : 0;
+    return n;
+  };
+  EXPECT_GT(views(with), views(without)) << views(with) << " vs " << views(without);
+  EXPECT_GT(with.scores.coverage, without.scores.coverage - 0.01)
+      << with.scores.coverage << " vs " << without.scores.coverage;
+  expect_safe(with);
+}
+
 // Redundant sweeps: those whose photos would add little that no other sweep sees (on the prior)
 // are not flown; the mission gets shorter for little coverage, and stays safe.
 TEST(Mission, RedundantSweepsAreLeftOut) {
@@ -364,6 +383,9 @@ TEST(Params, DumpLoadsBackAndErrorsNameTheKey) {
   expect_error(R"({"plan": {"view_lift_step_deg": 45}})", "plan.view_lift_step_deg");
   expect_error(R"({"plan": {"shadow_undersides": "yes"}})", "plan.shadow_undersides");
   expect_error(R"({"plan": {"sweep_inflation_voxels": -1}})", "plan.sweep_inflation_voxels");
+  expect_error(R"({"plan": {"view_incidence_margin_deg": 31}})", "plan.view_incidence_margin_deg");
+  expect_error(R"({"theta_t_deg": 10, "plan": {"view_incidence_margin_deg": 9.5}})",
+               "plan.view_incidence_margin_deg");
   expect_error("{not json", "JSON");
 }
 

@@ -145,6 +145,17 @@ struct PipelineParams {
   /// seeds 1–8 on gas_station: 66.9 → 69.1 % for 14 % more flight (1 drone: 71.1 → 72.8 %); the
   /// bundled city 94.8 → 95.6 %, cpr (seeds 1–2) 85.0 → 85.5 %, bunker (seeds 1–3) 94.0 → 93.8 %.
   double view_lift_step_deg = 15.0;
+  /// A margin on incidence for the planner's own reckoning: where the pipeline judges on the
+  /// prior what a sweep's photos or a single view would see (which sweeps are redundant, which
+  /// targets the gap views still need), a target counts as seen only within theta_t_deg − this
+  /// of its normal. The prior's normals are a few voxels' estimate: a view at 40° to it can be at
+  /// 50° to the true surface, and the scoring keeps theta_t_deg. The sweeps' own orientation and
+  /// the analysis (which surfaces are poorly observed) keep theta_t_deg. 10, 4 drones, seed 1,
+  /// against 0: gas_station 79.15 → 80.02 % (seeds 2, 3: +0.49, +0.19), the castle 83.11 →
+  /// 83.50 %, Delft 90.52 → 90.65 %, the bundled city 97.00 → 97.52 % (seeds 2, 3: +0.05,
+  /// −0.19); bunker −0.07, cpr −0.04 (1 drone 90.11 → 89.96 %), for 3–8 % more flight. Off by
+  /// default: it costs cpr, the scene at the 90 % bar.
+  double view_incidence_margin_deg = 0.0;
   /// Redundant sweeps: a sweep whose photos would see (on the prior, as the gap views reckon)
   /// less than this share of its seen targets that no other kept sweep sees is not flown; the
   /// least useful per second goes first, and the gap views then cover what is left. 0: every
