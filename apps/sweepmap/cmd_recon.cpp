@@ -43,6 +43,7 @@ nlohmann::json vec(const Vec3d& v) {
 int run_recon_cmd(const ReconArgs& args, const GlobalOptions& global) {
   const auto t_start = std::chrono::steady_clock::now();
   // The same ranges as `sweepmap plan` and the config file (0: the voxel from the scene size).
+  check_flag_range("--drones", "drones", args.drones);
   check_flag_range("--voxel", "voxel_m", args.voxel);
   check_flag_range("--gsd", "gsd_m", args.gsd);
   check_flag_range("--survey-margin", "recon.survey_margin_m", args.survey_margin);

@@ -59,6 +59,10 @@ TEST(Cli, BadInputExitsTwoWithOneLine) {
   const auto gsd = run_cli("recon " + bunker() + " --gsd 0 --out " + (dir / "recon").string());
   EXPECT_EQ(gsd.exit_code, 2);
   EXPECT_NE(gsd.output.find("--gsd"), std::string::npos) << gsd.output;
+  const auto drones =
+      run_cli("recon " + bunker() + " --drones 65 --out " + (dir / "recon").string());
+  EXPECT_EQ(drones.exit_code, 2);
+  EXPECT_NE(drones.output.find("[1, 64]"), std::string::npos) << drones.output;
   const auto fill =
       run_cli("recon " + bunker() + " --edge-fill back --out " + (dir / "recon").string());
   EXPECT_EQ(fill.exit_code, 2);
