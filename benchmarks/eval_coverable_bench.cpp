@@ -10,7 +10,7 @@
 // cone (either side of the surface), unoccluded from the sample, within R = 22.4 m, every 0.1 m, a
 // point whose closest mesh point (Embree) is at least the radius away and that lies at least the
 // radius above the scene's lowest vertex. The camera's aim and image bounds are free (the gimbal
-// turns). Two figures per radius:
+// turns). Three figures per radius:
 // - "anywhere": such a position exists at all. Space enclosed by one-sided meshes (the void under
 //   raised terrain, between overlapping rock shells) counts, so this overestimates.
 // - "reachable": the position can also be reached from the open air above the scene while keeping
@@ -20,6 +20,9 @@
 //   slack keeps passages narrower than a cell open, and positions beside the box count, so this
 //   too can only overestimate what a plan can do; it no longer counts the void under one-sided
 //   terrain or inside overlapping rock shells, which no drone can enter from the air.
+// - "from open sky": the reachable position also has nothing above it (a ray straight up hits
+//   nothing). Positions under a canopy, an eave, a bridge or a rock shelf do not count: this is
+//   what a plan can do without flying under cover, which the nadir prior leaves unknown.
 // Checked on bunker K = 4: 9 of the 199 193 samples our plan covers are not found coverable
 // (the directions are a grid), against 211 047 observable.
 #include <sweepmap/eval/surface_samples.hpp>
@@ -160,8 +163,8 @@ class Reachable {
   std::size_t count_ = 0;
 };
 
-/// What `coverable` found for one sample.
-enum class Coverable : std::uint8_t { No, Anywhere, Reachable };
+/// What `coverable` found for one sample, in increasing order.
+enum class Coverable : std::uint8_t { No, Anywhere, Reachable, OpenSky };
 
 Coverable coverable(const sim::RayCaster& world, const eval::SurfaceSample& s,
                     const std::vector<Vec3d>& cone, double radius, double range, double floor_z,
@@ -182,8 +185,14 @@ Coverable coverable(const sim::RayCaster& world, const eval::SurfaceSample& s,
         const Vec3d q = x + d * u;
         if (q.z() < floor_z) continue;
         if (world.closest_point(q.cast<float>(), float(radius)).distance_m < radius) continue;
-        if (reachable(q)) return Coverable::Reachable;
-        best = Coverable::Anywhere;
+        if (!reachable(q)) {
+          best = std::max(best, Coverable::Anywhere);
+          continue;
+        }
+        if (!world.occluded(q.cast<float>(), Vec3f::UnitZ(), 0.f,
+                            std::numeric_limits<float>::infinity()))
+          return Coverable::OpenSky;
+        best = Coverable::Reachable;
       }
     }
   }
@@ -238,19 +247,21 @@ int main(int argc, char** argv) {
     const auto cone = cone_directions(M_PI / 4.0);
     for (const double r : radii) {
       const Reachable reachable(world, loaded.mesh, r);
-      std::atomic<std::size_t> anywhere{0}, reached{0};
+      std::atomic<std::size_t> anywhere{0}, reached{0}, open{0};
       tbb::parallel_for(std::size_t{0}, n, [&](std::size_t i) {
         const Coverable c = coverable(world, samples[i], cone, r, 22.4, zmin + r, reachable);
-        if (c != Coverable::No) ++anywhere;
-        if (c == Coverable::Reachable) ++reached;
+        if (c >= Coverable::Anywhere) ++anywhere;
+        if (c >= Coverable::Reachable) ++reached;
+        if (c == Coverable::OpenSky) ++open;
       });
       const double pct = 100.0 / static_cast<double>(n);
       std::printf(
-          "%s: radius %.2f m: coverable %.2f %% anywhere, %.2f %% from reachable air, of "
-          "%zu tested (of %zu observable); grid %.3f m, %zu of %zu cells reached\n",
+          "%s: radius %.2f m: coverable %.2f %% anywhere, %.2f %% from reachable air, %.2f %% "
+          "from open sky, of %zu tested (of %zu observable); grid %.3f m, %zu of %zu cells "
+          "reached\n",
           scene_path.c_str(), r, pct * static_cast<double>(anywhere),
-          pct * static_cast<double>(reached), n, samples.size(), reachable.cell_m(),
-          reachable.reached(), reachable.cells());
+          pct * static_cast<double>(reached), pct * static_cast<double>(open), n, samples.size(),
+          reachable.cell_m(), reachable.reached(), reachable.cells());
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "eval_coverable_bench: %s\n", e.what());

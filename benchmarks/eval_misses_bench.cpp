@@ -3,6 +3,7 @@
 // scene can be aimed at the cause that holds the most coverage.
 //
 //   build/bin/eval_misses_bench SCENE [--drones K] [--seed N] [--config FILE] [--stride S]
+//                               [--ply FILE]
 //
 // The mission is Mission::run with the CLI's defaults (--no-fine; the config file as
 // `sweepmap plan --config` reads it). Every S-th uncovered sample (default 1) is sorted by round
@@ -28,6 +29,9 @@
 // - "no prior surface, unknown air only": neither; only a flight into air the prior never saw (or
 //   nothing: see eval_coverable_bench for the ceiling from reachable air) could see it.
 // Figures are percentages of all observable samples, so the rows add up to 100 % − coverage.
+// --ply writes the sorted samples (in the scene file's frame) coloured by cause, and the covered
+// ones in light grey, to look at them in a viewer; the colours are listed with the figures.
+#include <sweepmap/io/ply.hpp>
 #include <sweepmap/pipeline/execution.hpp>
 #include <sweepmap/pipeline/mission.hpp>
 #include <sweepmap/pipeline/params.hpp>
@@ -76,6 +80,17 @@ constexpr std::array<const char*, kCauses> kNames{
     "no prior surface, a known-free view a pass can fly",
     "no prior surface, a known-free view point only",
     "no prior surface, unknown air only"};
+
+constexpr std::array<io::Rgb, kCauses> kColors{{{0, 160, 0},
+                                                {255, 140, 0},
+                                                {160, 80, 0},
+                                                {255, 220, 0},
+                                                {200, 200, 200},
+                                                {120, 60, 20},
+                                                {255, 0, 255},
+                                                {0, 120, 255},
+                                                {0, 220, 220},
+                                                {220, 0, 0}}};
 
 /// Unit directions in the cone of half angle 44° around +z (a Fibonacci spiral).
 std::vector<Vec3d> cone_directions(int n) {
@@ -131,7 +146,7 @@ class PointGrid {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string scene_path, config;
+  std::string scene_path, config, ply;
   int drones = 4, stride = 1;
   long seed = -1;
   for (int i = 1; i < argc; ++i) {
@@ -142,6 +157,8 @@ int main(int argc, char** argv) {
       seed = std::atol(argv[++i]);
     } else if (a == "--config" && i + 1 < argc) {
       config = argv[++i];
+    } else if (a == "--ply" && i + 1 < argc) {
+      ply = argv[++i];
     } else if (a == "--stride" && i + 1 < argc) {
       stride = std::atoi(argv[++i]);
     } else if (scene_path.empty() && a.rfind("--", 0) != 0) {
@@ -154,7 +171,7 @@ int main(int argc, char** argv) {
   if (scene_path.empty() || drones < 1 || stride < 1) {
     std::fprintf(stderr,
                  "usage: eval_misses_bench SCENE [--drones K] [--seed N] [--config FILE] "
-                 "[--stride S]\n");
+                 "[--stride S] [--ply FILE]\n");
     return 2;
   }
   try {
@@ -282,9 +299,32 @@ int main(int argc, char** argv) {
         scene_path.c_str(), drones, static_cast<unsigned long long>(r.params.seed),
         r.mission_time_s, 100.0 * r.scores.coverage, samples.size() - r.scores.detail.covered_count,
         samples.size(), stride, vs, clearance);
-    for (int c = 0; c < kCauses; ++c)
-      std::printf("  %-50s %6.2f %% of the samples\n", kNames[c],
-                  scale * static_cast<double>(count[c]));
+    for (int c = 0; c < kCauses; ++c) {
+      std::string rgb;
+      if (!ply.empty())
+        for (const int v : kColors[c]) rgb += (rgb.empty() ? " (rgb " : " ") + std::to_string(v);
+      if (!rgb.empty()) rgb += ")";
+      std::printf("  %-50s %6.2f %% of the samples%s\n", kNames[c],
+                  scale * static_cast<double>(count[c]), rgb.c_str());
+    }
+    if (!ply.empty()) {
+      io::PointCloud cloud;
+      for (std::size_t k = 0; k < samples.size(); ++k) {
+        if (!covered[k]) continue;
+        cloud.positions.push_back(samples[k].position.cast<double>() + loaded.mesh.origin_m);
+        cloud.normals.push_back(samples[k].normal);
+        cloud.colors.push_back({210, 210, 210});
+      }
+      for (std::size_t i = 0; i < missed.size(); ++i) {
+        const eval::SurfaceSample& s = samples[missed[i]];
+        cloud.positions.push_back(s.position.cast<double>() + loaded.mesh.origin_m);
+        cloud.normals.push_back(s.normal);
+        cloud.colors.push_back(kColors[cause[i]]);
+      }
+      io::write_ply(ply, cloud);
+      std::printf("wrote %s (%zu sorted samples, %zu covered)\n", ply.c_str(), missed.size(),
+                  cloud.positions.size() - missed.size());
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "eval_misses_bench: %s\n", e.what());
     return 1;
