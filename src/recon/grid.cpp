@@ -50,7 +50,8 @@ double wrap_deg(double a) {
 
 void validate(const Area& area, int drones, const ReconParams& p) {
   if (drones < 1 || drones > 1000) {
-    throw InputError("--drones " + std::to_string(drones) + ": must be between 1 and 1000");
+    throw InputError("recon: " + std::to_string(drones) +
+                     " drones: the number of drones must be between 1 and 1000");
   }
   const Vec2d ext = area.max_xy - area.min_xy;
   if (!(ext.x() > 0.0 && ext.y() > 0.0) || !ext.allFinite()) {

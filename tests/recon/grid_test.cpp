@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 
 namespace sweepmap::recon {
 namespace {
@@ -248,6 +249,14 @@ TEST(ReconGrid, RoundedTurnsAreFasterThanStopAndGo) {
 TEST(ReconGrid, BadParametersAreInputErrors) {
   Area area = city_area();
   EXPECT_THROW(plan_recon(area, 0, {}), InputError);
+  try {
+    plan_recon(area, 1001, {});
+    ADD_FAILURE() << "1001 drones accepted";
+  } catch (const InputError& e) {
+    // Library code names the quantity, not a command-line flag (the CLI checks its own first).
+    EXPECT_EQ(std::string(e.what()).find("--"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("1001 drones"), std::string::npos) << e.what();
+  }
   ReconParams p;
   p.altitude_m = 20.0;  // below the 24 m top
   EXPECT_THROW(plan_recon(area, 1, p), InputError);
