@@ -117,8 +117,12 @@ struct PipelineParams {
   /// by greedy set cover and flown as short slow passes (2 m in 2 photo periods). A view is
   /// added while it sees at least this share of all targets (0.002 left Delft at 89.2 % with
   /// 4 drones; 0.0007 reaches 90.4 %, and the bundled city 94.2 % for 39 % more flight).
+  /// 0.0003 since session 20 (4 drones, seed 1, against 0.0007): Delft 90.52 → 91.87 %, the
+  /// castle 83.11 → 84.16 %, the bundled city 97.00 → 97.94 %, for 11 %, 6 % and 22 % more
+  /// flight; the small features a view needs on a large scene (the walls between roofs of two
+  /// heights on Delft) fell short of the larger share.
   bool gap_views = true;
-  double gap_view_min_gain = 0.0007;
+  double gap_view_min_gain = 0.0003;
   /// The last this many metres of a candidate single view's line of sight (gap views, "cover")
   /// may cross space the prior never saw, though not a surface it saw
   /// (sweep::field_sight_near_unknown); 0: the sweeps' test (1.5 voxels). Unseen air beside a
