@@ -47,6 +47,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
+#include <filesystem>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -173,6 +174,15 @@ int main(int argc, char** argv) {
                  "usage: eval_misses_bench SCENE [--drones K] [--seed N] [--config FILE] "
                  "[--stride S] [--ply FILE]\n");
     return 2;
+  }
+  if (!ply.empty()) {
+    // Before the mission, which can take minutes: the PLY goes into an existing directory.
+    const std::filesystem::path dir = std::filesystem::path(ply).parent_path();
+    if (!dir.empty() && !std::filesystem::is_directory(dir)) {
+      std::fprintf(stderr, "eval_misses_bench: --ply %s: directory '%s' does not exist\n",
+                   ply.c_str(), dir.string().c_str());
+      return 2;
+    }
   }
   try {
     PipelineParams p;
