@@ -448,8 +448,11 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
   std::optional<TaskCoverage> model;
   std::vector<std::vector<std::uint32_t>> sees;
   const bool cover = p.task_selection == "cover";
+  // Single views are flown slowly (gap_pass): they keep the planning distance plus their own
+  // room (PipelineParams::gap_view_room_m), not the sweeps' room to run in at speed.
+  const double view_clear = plan_radius + p.gap_view_room_m;
   if (cover || p.gap_views || p.prune_unique_fraction > 0.0)
-    model = task_coverage(p, recon, field, esdf, area, r.targets, sp.safety_radius_m);
+    model = task_coverage(p, recon, field, esdf, area, r.targets, view_clear);
   const double task_overhead_s = p.vrp_dynamics ? 2.0 * p.v_max_mps / p.a_max_mps2 : 0.0;
   if (cover) {
     // One choice over the sweeps and single views facing every target group (cover_tasks).
@@ -460,9 +463,9 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
     int next_id = 0;
     for (const auto& s : tasks) next_id = std::max(next_id, s.id + 1);
     const std::vector<sweep::CandidateView> views =
-        view_candidates(p, *model, field, {}, sp.safety_radius_m);
+        view_candidates(p, *model, field, {}, view_clear);
     for (const auto& v : views) {
-      auto fitted = fit_ends({gap_pass(p, *model, v, sp.safety_radius_m, 0)});
+      auto fitted = fit_ends({gap_pass(p, *model, v, view_clear, 0)});
       if (fitted.empty()) continue;
       tasks.push_back(fitted.front());
       sees.emplace_back(v.sees.begin(), v.sees.end());
@@ -519,7 +522,7 @@ Round plan_round(const PipelineParams& p, const recon::ReconRun& recon, const ma
       for (const auto g : list) seen[g] = 1;
     int next_id = 0;
     for (const auto& s : r.sweeps.sweeps) next_id = std::max(next_id, s.id + 1);
-    const auto views = fit_ends(gap_views(p, *model, field, seen, sp.safety_radius_m, next_id));
+    const auto views = fit_ends(gap_views(p, *model, field, seen, view_clear, next_id));
     r.sweeps.sweeps.insert(r.sweeps.sweeps.end(), views.begin(), views.end());
     say(quiet, "[gap views] %.0f views for targets no sweep sees\n",
         static_cast<double>(views.size()));

@@ -76,6 +76,7 @@ const std::vector<Field>& fields() {
       {"plan.shadow_depth_m", &P::shadow_depth_m, 0, 50},
       {"plan.gap_view_min_gain", &P::gap_view_min_gain, 0, 1},
       {"plan.gap_view_unknown_sight_m", &P::gap_view_unknown_sight_m, 0, 50},
+      {"plan.gap_view_room_m", &P::gap_view_room_m, 0, 10},
       {"plan.view_lift_step_deg", &P::view_lift_step_deg, 0, 30},
       {"plan.view_incidence_margin_deg", &P::view_incidence_margin_deg, 0, 30},
       {"plan.prune_unique_fraction", &P::prune_unique_fraction, 0, 1},

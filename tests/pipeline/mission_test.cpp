@@ -3,6 +3,7 @@
 #include "test_util.hpp"
 
 #include <algorithm>
+#include <limits>
 #include <sweepmap/core/error.hpp>
 #include <sweepmap/pipeline/mission.hpp>
 #include <sweepmap/pipeline/plan_file.hpp>
@@ -185,6 +186,41 @@ TEST(Mission, GapViewsAddCoverageSafely) {
   EXPECT_GT(with.stage_seconds.at("gap_views"), 0.0);
 }
 
+// A single view keeps the planning distance plus its own room (plan.gap_view_room_m) along its
+// whole pass on the planning field, and sits that much higher than the lowest height the planner
+// allows; with no room, some view uses space the sweeps' 0.5 m would have refused it, and the
+// mission stays safe against the true scene.
+TEST(Mission, GapViewsKeepThePlanningDistancePlusTheirRoom) {
+  const auto scene = scene::load_scene(test::data_dir() / "scenes" / "bunker.obj");
+  double closest_at_no_room = std::numeric_limits<double>::infinity();
+  for (const double room : {0.0, 0.5}) {
+    PipelineParams p = quick();
+    p.gap_view_room_m = room;
+    const MissionResult r = Mission(p, true).run(scene.mesh);
+    const double need = plan_radius_m(r.params) + room;
+    const double floor_z =
+        mission_area(scene.mesh, r.params.recon_survey_margin_m).ground_z_m + need + 0.5;
+    int views = 0;
+    double closest = std::numeric_limits<double>::infinity();
+    for (const auto& s : r.sweeps.sweeps) {
+      if (!s.gap_view()) continue;
+      ++views;
+      EXPECT_GE(s.centroid_m.z(), floor_z - 1e-9) << "view " << s.id << ", room " << room;
+      for (int i = 0; i <= 20; ++i) {
+        const Vec3d q = s.entry_m + (s.exit_m - s.entry_m) * (i / 20.0);
+        const auto d = r.plan_esdf->query(q);
+        ASSERT_TRUE(d.has_value()) << "view " << s.id << " leaves the map";
+        closest = std::min(closest, d->distance_m);
+      }
+    }
+    ASSERT_GT(views, 0) << "room " << room;
+    EXPECT_GE(closest, need - 1e-6) << "room " << room;
+    if (room == 0.0) closest_at_no_room = closest - plan_radius_m(r.params);
+    expect_safe(r);
+  }
+  EXPECT_LT(closest_at_no_room, 0.5);
+}
+
 // The planner's margin on incidence: judged within θ_t − 10° of the prior's normals, the sweeps'
 // photos see fewer targets, so more are left to the gap views, and more views are flown.
 TEST(Mission, AnIncidenceMarginLeavesMoreToTheGapViews) {
@@ -274,11 +310,13 @@ TEST(Mission, CoverChoosesFewerTasksAndStaysSafe) {
 TEST(Mission, SecondRoundIsSafeAndSeesWhatTheReconMissed) {
   struct Case {
     std::filesystem::path scene;
-    double min_gain;  // coverage round 2 must add
+    // Coverage round 2 must add. gas_station (session 21): 79.91 → 81.31 %; before the views
+    // lost their extra room (plan.gap_view_room_m), round 1 saw less: 78.99 → 81.21 %.
+    double min_gain;
   };
   for (const Case& c :
        {Case{test::data_dir() / "scenes" / "bunker.obj", 0.0},
-        Case{test::shared_dir() / "data" / "meshes" / "gas_station" / "gas_station.dae", 0.015}}) {
+        Case{test::shared_dir() / "data" / "meshes" / "gas_station" / "gas_station.dae", 0.01}}) {
     SCOPED_TRACE(c.scene.string());
     const auto scene = scene::load_scene(c.scene);
     PipelineParams p = four_drones();

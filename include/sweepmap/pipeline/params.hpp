@@ -131,6 +131,16 @@ struct PipelineParams {
   /// bunker 94.8 → 94.9 % (14 % more), but cpr 88.8 → 88.0 % (seeds 1–3 all lose): fewer views
   /// are chosen and fewer see its pipe undersides by chance. Off by default.
   double gap_view_unknown_sight_m = 0.0;
+  /// Room a single view (gap views, "cover") keeps beyond the planning distance
+  /// (plan_radius_m): its whole pass keeps the planning distance plus this from the planning
+  /// field's surfaces, and the view sits no lower than the ground + the planning distance + this
+  /// + 0.5 m. The sweeps keep 0.5 m of room, since they are flown at speed and entered from
+  /// either end; a view's pass is 2 m long and flown at 1 m/s. The views kept the sweeps' 0.5 m
+  /// until session 21. 0 against 0.5, 4 drones, seed 1: gas_station 79.15 → 79.91 % (seeds 2,
+  /// 3: +1.19, +1.45), cpr 90.23 → 90.29 % (seed 3: 89.88 → 90.08 %) in 5.5 % less flight,
+  /// Delft 91.87 → 92.10 %, the bundled city 97.94 → 98.20 %, the castle −0.02, bunker
+  /// +0.14 for 11 % more flight.
+  double gap_view_room_m = 0.0;
   /// Shadows (analysis::AnalysisParams::shadow_depth_m): the boundary of the unknown air under a
   /// surface the recon saw is a target however far it lies from that surface, when its column,
   /// up through unknown voxels only, meets that surface within `shadow_depth_m`. A nadir recon
