@@ -221,20 +221,28 @@ TEST(Mission, GapViewsKeepThePlanningDistancePlusTheirRoom) {
   EXPECT_LT(closest_at_no_room, 0.5);
 }
 
-// The planner's margin on incidence: judged within θ_t − 10° of the prior's normals, the sweeps'
-// photos see fewer targets, so more are left to the gap views, and more views are flown.
-TEST(Mission, AnIncidenceMarginLeavesMoreToTheGapViews) {
+// The planner's margin on incidence: judged within θ_t − 10° of the prior's normals, a view is
+// credited with fewer targets on the prior (its cone is narrower), and the mission stays safe
+// and about as good. (With the views' extra room, plan.gap_view_room_m 0.5, the margin also
+// left more targets to more views; at room 0 both settings fly 32 views here.)
+TEST(Mission, AnIncidenceMarginCreditsEachViewWithLess) {
   const auto scene = scene::load_scene(test::data_dir() / "scenes" / "bunker.obj");
   PipelineParams margin = quick();
   margin.view_incidence_margin_deg = 10.0;
   const MissionResult without = Mission(quick(), true).run(scene.mesh);
   const MissionResult with = Mission(margin, true).run(scene.mesh);
-  const auto views = [](const MissionResult& r) {
-    int n = 0;
-    for (const auto& s : r.sweeps.sweeps) n += s.gap_view() ? 1 : 0;
-    return n;
+  const auto per_view = [](const MissionResult& r) {
+    double n = 0.0, seen = 0.0;
+    for (const auto& s : r.sweeps.sweeps) {
+      if (!s.gap_view()) continue;
+      n += 1.0;
+      seen += static_cast<double>(s.targets);
+    }
+    return n > 0.0 ? seen / n : 0.0;
   };
-  EXPECT_GT(views(with), views(without)) << views(with) << " vs " << views(without);
+  EXPECT_GT(per_view(without), 0.0);
+  EXPECT_LT(per_view(with), 0.9 * per_view(without))
+      << per_view(with) << " vs " << per_view(without);
   EXPECT_GT(with.scores.coverage, without.scores.coverage - 0.01)
       << with.scores.coverage << " vs " << without.scores.coverage;
   expect_safe(with);

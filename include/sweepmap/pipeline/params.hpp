@@ -168,7 +168,7 @@ struct PipelineParams {
   /// against 0: gas_station 79.15 → 80.02 % (seeds 2, 3: +0.49, +0.19), the castle 83.11 →
   /// 83.50 %, Delft 90.52 → 90.65 %, the bundled city 97.00 → 97.52 % (seeds 2, 3: +0.05,
   /// −0.19); bunker −0.07, cpr −0.04 (1 drone 90.11 → 89.96 %), for 3–8 % more flight. Off by
-  /// default: it costs cpr, the scene at the 90 % bar.
+  /// default: it costs cpr, the scene at the 90 % bar. (Measured with gap_view_room_m 0.5.)
   double view_incidence_margin_deg = 0.0;
   /// Redundant sweeps: a sweep whose photos would see (on the prior, as the gap views reckon)
   /// less than this share of its seen targets that no other kept sweep sees is not flown; the
